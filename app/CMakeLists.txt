@@ -1,0 +1,5 @@
+# app/: the `hvs` command-line entry point (subcommands over the modules).
+add_executable(hvs main.cpp cmd_render.cpp dataset_models.cpp progress.cpp)
+target_include_directories(hvs PRIVATE ${PROJECT_SOURCE_DIR})
+target_link_libraries(hvs PRIVATE hvs::core hvs::render hvs::warnings CLI11::CLI11 nlohmann_json::nlohmann_json
+  opencv_core opencv_imgproc opencv_imgcodecs)

@@ -1,0 +1,5 @@
+# bench/: benchmarks with recorded results (see bench/README.md).
+add_executable(bench_render bench_render.cpp)
+target_include_directories(bench_render PRIVATE ${PROJECT_SOURCE_DIR})
+target_link_libraries(bench_render PRIVATE hvs::core hvs::render hvs::warnings)
+target_compile_definitions(bench_render PRIVATE HVS_SHARED_DATA="${HVS_SHARED_DATA}")

@@ -1,0 +1,36 @@
+#pragma once
+// Plain row-major images; (0,0) is the top-left pixel.
+#include <cstddef>
+#include <cstdint>
+#include <vector>
+
+namespace hvs {
+
+struct Rgb8 {
+  uint8_t r = 0, g = 0, b = 0;
+  bool operator==(const Rgb8&) const = default;
+};
+
+struct Rgba8 {
+  uint8_t r = 0, g = 0, b = 0, a = 0;
+  bool operator==(const Rgba8&) const = default;
+};
+
+template <typename T>
+struct Image {
+  int width = 0;
+  int height = 0;
+  std::vector<T> data;  ///< width * height pixels, row-major
+
+  Image() = default;
+  Image(int w, int h, T fill = T{}) : width(w), height(h), data(static_cast<size_t>(w) * h, fill) {}
+
+  bool empty() const { return data.empty(); }
+  T& at(int u, int v) { return data[static_cast<size_t>(v) * width + u]; }
+  const T& at(int u, int v) const { return data[static_cast<size_t>(v) * width + u]; }
+};
+
+using DepthImage = Image<float>;  ///< metres along +z, 0 = not measured / empty
+using ColorImage = Image<Rgb8>;   ///< 8-bit sRGB
+
+}  // namespace hvs

@@ -1,0 +1,29 @@
+#!/usr/bin/env bash
+# Installs every Debian package hvs needs to build, run the demo and run the tests.
+# Idempotent: when everything is present it prints nothing and exits 0.
+set -euo pipefail
+
+PACKAGES=(
+  build-essential cmake ninja-build pkg-config ccache git
+  mesa-vulkan-drivers libvulkan-dev vulkan-validationlayers vulkan-tools
+  glslang-tools glslang-dev
+  libglm-dev libtinygltf-dev libstb-dev libopencv-dev libeigen3-dev libpcl-dev
+  libmeshoptimizer-dev nlohmann-json3-dev libcli11-dev libnanoflann-dev
+  libgtest-dev libgmock-dev libbenchmark-dev
+)
+
+missing=()
+for p in "${PACKAGES[@]}"; do
+  if ! dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed"; then
+    missing+=("$p")
+  fi
+done
+
+if ((${#missing[@]})); then
+  echo "setup: installing ${#missing[@]} package(s): ${missing[*]}" >&2
+  SUDO=""
+  if [ "$(id -u)" -ne 0 ]; then SUDO="sudo"; fi
+  export DEBIAN_FRONTEND=noninteractive
+  $SUDO apt-get update -qq
+  $SUDO apt-get install -y -qq --no-install-recommends "${missing[@]}" >/dev/null
+fi

@@ -1,0 +1,12 @@
+# core/ tests: value types, model loaders (glTF, PLY, PCD), BOP dataset and results CSV, against the real
+# third-party files in HVS_SHARED_DATA (read only; damaged copies are written to temp folders at run time).
+set(HVS_CORE_TEST_LIBS hvs::core GTest::gmock)
+hvs_add_test(test_core_types SOURCES core/test_types.cpp LIBS ${HVS_CORE_TEST_LIBS})
+hvs_add_test(test_core_model SOURCES core/test_model.cpp LIBS ${HVS_CORE_TEST_LIBS})
+# test_gltf writes files with tinygltf's writer, compiled into hvs::core (gltf_loader.cpp).
+hvs_add_test(test_core_gltf SOURCES core/test_gltf.cpp core/test_util.cpp LIBS ${HVS_CORE_TEST_LIBS})
+hvs_add_test(test_core_ply SOURCES core/test_ply.cpp core/test_util.cpp LIBS ${HVS_CORE_TEST_LIBS})
+hvs_add_test(test_core_pcd SOURCES core/test_pcd.cpp core/test_util.cpp LIBS ${HVS_CORE_TEST_LIBS})
+hvs_add_test(test_core_bop SOURCES core/test_bop.cpp core/test_util.cpp
+             LIBS ${HVS_CORE_TEST_LIBS} opencv_core opencv_imgcodecs)
+hvs_add_test(test_core_csv SOURCES core/test_csv.cpp core/test_util.cpp LIBS ${HVS_CORE_TEST_LIBS})

@@ -1,0 +1,120 @@
+// hvs_make_demo_scene ASSETS_DIR: writes the demo scene as a BOP dataset under ASSETS_DIR/demo:
+//   camera.json, models/obj_00000{1..4}.glb (links to the generated models), test/000001/scene_camera.json,
+//   test/000001/scene_gt.json (the true poses) and hypotheses.csv (BOP results format).
+// The tape-dispenser parts and the label box stand on a table (world z = 0, Z up), seen from 0.57 m at
+// about 48 degrees down. Deterministic: every number below is fixed.
+#include <Eigen/Geometry>
+
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <string>
+#include <vector>
+
+namespace fs = std::filesystem;
+
+namespace {
+
+struct Placed {
+  int obj_id;
+  const char* file;        // in ASSETS_DIR
+  Eigen::Vector3d centre;  // world [m]; z = half height, so the object stands on the table
+  double yaw_deg;          // about world Z
+};
+
+const Placed kObjects[] = {
+    {1, "tape_dispenser_base.glb", {-0.100, 0.020, 0.0225}, 10.0},
+    {2, "tape_dispenser_roller.glb", {0.020, 0.075, 0.040}, -20.0},
+    {3, "tape_dispenser_cover.glb", {0.115, -0.010, 0.022}, 30.0},
+    {4, "label_box.glb", {0.000, -0.090, 0.020}, 5.0},
+};
+
+constexpr double kFx = 580.0, kFy = 580.0, kCx = 319.5, kCy = 239.5;
+constexpr int kWidth = 640, kHeight = 480;
+
+/// T_cam_world of an OpenCV camera at `eye` looking at `target`, world Z up.
+Eigen::Isometry3d look_at(const Eigen::Vector3d& eye, const Eigen::Vector3d& target) {
+  const Eigen::Vector3d z = (target - eye).normalized();
+  const Eigen::Vector3d x = z.cross(Eigen::Vector3d::UnitZ()).normalized();
+  const Eigen::Vector3d y = z.cross(x);
+  Eigen::Matrix3d R_world_cam;
+  R_world_cam << x, y, z;
+  Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
+  T.linear() = R_world_cam.transpose();
+  T.translation() = -(R_world_cam.transpose() * eye);
+  return T;
+}
+
+std::string numbers(const double* v, int n, double scale, const char* sep) {
+  std::string s;
+  char buf[64];
+  for (int i = 0; i < n; ++i) {
+    std::snprintf(buf, sizeof buf, "%.9g", v[i] * scale);
+    s += (i ? sep : "") + std::string(buf);
+  }
+  return s;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  if (argc != 2) {
+    std::fprintf(stderr, "usage: hvs_make_demo_scene ASSETS_DIR\n");
+    return 2;
+  }
+  const fs::path assets = argv[1];
+  const fs::path demo = assets / "demo";
+  const fs::path scene = demo / "test" / "000001";
+  fs::create_directories(demo / "models");
+  fs::create_directories(scene);
+
+  const Eigen::Isometry3d T_cam_world = look_at({0.0, -0.40, 0.42}, {0.0, 0.0, 0.02});
+
+  std::ofstream(demo / "camera.json") << "{\"cx\": " << kCx << ", \"cy\": " << kCy << ", \"fx\": " << kFx
+                                      << ", \"fy\": " << kFy << ", \"width\": " << kWidth << ", \"height\": "
+                                      << kHeight << ", \"depth_scale\": 1.0}\n";
+  {
+    std::ofstream cam(scene / "scene_camera.json");
+    const Eigen::Matrix3d Rw = T_cam_world.linear();
+    double R[9], t[3];
+    for (int r = 0; r < 3; ++r) {
+      for (int c = 0; c < 3; ++c) R[r * 3 + c] = Rw(r, c);
+      t[r] = T_cam_world.translation()(r);
+    }
+    cam << "{\"1\": {\"cam_K\": [" << kFx << ", 0, " << kCx << ", 0, " << kFy << ", " << kCy
+        << ", 0, 0, 1], \"depth_scale\": 1.0, \"cam_R_w2c\": [" << numbers(R, 9, 1, ", ") << "], \"cam_t_w2c\": ["
+        << numbers(t, 3, 1000, ", ") << "]}}\n";
+  }
+
+  std::ofstream gt(scene / "scene_gt.json");
+  std::ofstream csv(demo / "hypotheses.csv");
+  csv << "scene_id,im_id,obj_id,score,R,t,time\n";
+  gt << "{\"1\": [";
+  bool first = true;
+  for (const Placed& o : kObjects) {
+    char link[32];
+    std::snprintf(link, sizeof link, "obj_%06d.glb", o.obj_id);
+    const fs::path l = demo / "models" / link;
+    std::error_code ec;
+    fs::remove(l, ec);
+    fs::create_symlink(fs::path("..") / ".." / o.file, l);
+
+    Eigen::Isometry3d T_world_model = Eigen::Isometry3d::Identity();
+    T_world_model.linear() = Eigen::AngleAxisd(o.yaw_deg * M_PI / 180.0, Eigen::Vector3d::UnitZ()).toRotationMatrix();
+    T_world_model.translation() = o.centre;
+    const Eigen::Isometry3d T = T_cam_world * T_world_model;
+    double R[9], t[3];
+    for (int r = 0; r < 3; ++r) {
+      for (int c = 0; c < 3; ++c) R[r * 3 + c] = T.linear()(r, c);
+      t[r] = T.translation()(r);
+    }
+    csv << "1,1," << o.obj_id << ",1," << numbers(R, 9, 1, " ") << "," << numbers(t, 3, 1000, " ") << ",-1\n";
+    gt << (first ? "" : ", ") << "{\"cam_R_m2c\": [" << numbers(R, 9, 1, ", ") << "], \"cam_t_m2c\": ["
+       << numbers(t, 3, 1000, ", ") << "], \"obj_id\": " << o.obj_id << "}";
+    first = false;
+  }
+  gt << "]}\n";
+  std::printf("demo scene written to %s\n", demo.c_str());
+  return 0;
+}
