@@ -4,6 +4,7 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <cstdlib>
 #include <cmath>
 #include <random>
 
@@ -59,6 +60,10 @@ class GpuRendererTest : public ::testing::Test {
 
 TEST_F(GpuRendererTest, ReportsTheDeviceItUses) {
   EXPECT_FALSE(ctx_->info().name.empty());
+  // ctest sets HVS_VK_VALIDATION=1 and setup.sh installs the layer: the checks in TearDown must be live.
+  if (const char* v = std::getenv("HVS_VK_VALIDATION"); v && std::string(v) == "1") {
+    EXPECT_TRUE(ctx_->validation_enabled());
+  }
   EXPECT_GE(ctx_->devices_found().size(), 1u);
   vk::ContextOptions o;
   o.device_name = "no-such-device-xyz";

@@ -1,0 +1,4 @@
+# The `hvs` command line, run as a user would.
+hvs_add_test(test_cli_render SOURCES app/test_cli_render.cpp LIBS GTest::gmock opencv_core opencv_imgcodecs)
+add_dependencies(test_cli_render hvs)
+target_compile_definitions(test_cli_render PRIVATE HVS_CLI="$<TARGET_FILE:hvs>")
