@@ -37,6 +37,7 @@ find_package(Threads REQUIRED)
 add_subdirectory(shaders)
 add_subdirectory(core)
 add_subdirectory(render)
+add_subdirectory(verify)
 add_subdirectory(app)
 add_subdirectory(tools)
 

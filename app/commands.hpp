@@ -1,7 +1,9 @@
 #pragma once
 // The `hvs` subcommands. Each returns the process exit code: 0 all good, 1 some inputs failed
 // (reported on stderr, the rest processed), 2 nothing could be done.
+#include <cstdint>
 #include <string>
+#include <vector>
 
 namespace hvs::app {
 
@@ -14,7 +16,32 @@ struct RenderCommandArgs {
   bool progress = true;
 };
 
+struct VerifyCommandArgs {
+  std::string dataset;     ///< BOP dataset root
+  std::string hypotheses;  ///< BOP results CSV (the hypotheses)
+  std::string out;         ///< results CSV: the accepted hypotheses, score = verification score
+  std::string report;      ///< report.json (every hypothesis, evidence, verdicts, timing, errors); empty = none
+  std::string overlays;    ///< folder for the overlay and depth-error PNGs; empty = none
+  int scene = -1;          ///< only this scene_id; -1 = all
+  int im_id = -1;          ///< only this im_id; -1 = all
+  std::string backend = "gpu";  ///< gpu (Vulkan) | cpu (reference)
+  std::string device;      ///< Vulkan device name substring
+  bool progress = true;
+};
+
+struct SynthCommandArgs {
+  std::string dataset;     ///< BOP dataset root whose scene_gt.json is rendered
+  int scene = -1;          ///< only this scene_id; -1 = all
+  int im_id = -1;          ///< only this im_id; -1 = all
+  bool table = false;      ///< a table top at world z = 0 under the objects (needs cam_R_w2c / cam_t_w2c)
+  bool clean = false;      ///< no sensor noise, no holes (for tests)
+  uint32_t seed = 1;       ///< random seed (combined with scene and image id)
+  std::vector<double> light = {-0.35, -0.30, 1.10};  ///< point light position, world frame [m]
+};
+
 int run_render(const RenderCommandArgs& args);
+int run_verify(const VerifyCommandArgs& args);
+int run_synth(const SynthCommandArgs& args);
 int run_devices();
 
 }  // namespace hvs::app

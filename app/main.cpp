@@ -18,11 +18,37 @@ int main(int argc, char** argv) {
   r->add_option("--device", render.device, "Vulkan device name (substring); default $HVS_VK_DEVICE or the best");
   r->add_flag("--no-progress", no_progress, "no progress output");
 
+  hvs::app::VerifyCommandArgs verify;
+  auto* v = app.add_subcommand("verify", "verify every image's hypotheses: results CSV, report, overlays");
+  v->add_option("--dataset", verify.dataset, "BOP dataset root")->required();
+  v->add_option("--hypotheses", verify.hypotheses, "BOP results CSV (scene_id,im_id,obj_id,score,R,t,time)")
+      ->required();
+  v->add_option("--out", verify.out, "results CSV of the accepted hypotheses (BOP19 format)")->required();
+  v->add_option("--report", verify.report, "report.json: every hypothesis with its evidence and verdict");
+  v->add_option("--overlays", verify.overlays, "folder for the overlay and depth-error PNGs");
+  v->add_option("--scene", verify.scene, "only this scene_id")->check(CLI::NonNegativeNumber);
+  v->add_option("--im-id", verify.im_id, "only this im_id")->check(CLI::NonNegativeNumber);
+  v->add_option("--backend", verify.backend, "gpu (Vulkan) or cpu (reference)")->check(CLI::IsMember({"gpu", "cpu"}));
+  v->add_option("--device", verify.device, "Vulkan device name (substring); default $HVS_VK_DEVICE or the best");
+  v->add_flag("--no-progress", no_progress, "no progress output");
+
+  hvs::app::SynthCommandArgs synth;
+  auto* s = app.add_subcommand("synth", "render a BOP scene's ground truth as a Kinect-like RGB-D frame (rgb/, depth/)");
+  s->add_option("--dataset", synth.dataset, "BOP dataset root (its scene_gt.json is rendered)")->required();
+  s->add_option("--scene", synth.scene, "only this scene_id")->check(CLI::NonNegativeNumber);
+  s->add_option("--im-id", synth.im_id, "only this im_id")->check(CLI::NonNegativeNumber);
+  s->add_flag("--table", synth.table, "a wooden table top at world z = 0 (needs cam_R_w2c/cam_t_w2c)");
+  s->add_flag("--clean", synth.clean, "no sensor noise and no holes");
+  s->add_option("--seed", synth.seed, "random seed");
+  s->add_option("--light", synth.light, "point light position in the world frame [m]")->expected(3);
+
   auto* d = app.add_subcommand("devices", "list the Vulkan devices and the one hvs selects");
 
   CLI11_PARSE(app, argc, argv);
-  render.progress = !no_progress;
+  render.progress = verify.progress = !no_progress;
   if (r->parsed()) return hvs::app::run_render(render);
+  if (v->parsed()) return hvs::app::run_verify(verify);
+  if (s->parsed()) return hvs::app::run_synth(synth);
   if (d->parsed()) return hvs::app::run_devices();
   return 2;
 }

@@ -3,3 +3,8 @@ add_executable(bench_render bench_render.cpp)
 target_include_directories(bench_render PRIVATE ${PROJECT_SOURCE_DIR})
 target_link_libraries(bench_render PRIVATE hvs::core hvs::render hvs::warnings)
 target_compile_definitions(bench_render PRIVATE HVS_SHARED_DATA="${HVS_SHARED_DATA}")
+
+add_executable(bench_verify bench_verify.cpp)
+target_include_directories(bench_verify PRIVATE ${PROJECT_SOURCE_DIR})
+target_link_libraries(bench_verify PRIVATE hvs::core hvs::render hvs::verify hvs::warnings)
+target_compile_definitions(bench_verify PRIVATE HVS_SHARED_DATA="${HVS_SHARED_DATA}")

@@ -5,9 +5,13 @@ add_library(hvs_render
   renderer.cpp
   cpu_renderer.cpp
   cpu_raster.cpp
+  observed.cpp
+  evidence.cpp
   vk_context.cpp
   gpu_raster_pipeline.cpp
   gpu_renderer.cpp
+  gpu_renderer_state.cpp
+  gpu_scorer.cpp
 )
 add_library(hvs::render ALIAS hvs_render)
 target_include_directories(hvs_render PUBLIC ${PROJECT_SOURCE_DIR})

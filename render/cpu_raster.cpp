@@ -5,6 +5,8 @@
 #include <cmath>
 #include <utility>
 
+#include "render/hsv.hpp"
+
 namespace hvs::raster {
 namespace {
 
@@ -141,10 +143,12 @@ void shade_fragment(const Context& ctx, int u, int v, const std::array<const Scr
   const double cosine = nn > 0 && wn > 0 ? std::abs(n.dot(w)) / (nn * wn) : 0.0;
   const double shade = ctx.params.ambient + (1.0 - ctx.params.ambient) * cosine;
 
+  const double r = std::clamp(albedo[0] * shade, 0.0, 1.0), g = std::clamp(albedo[1] * shade, 0.0, 1.0),
+               b = std::clamp(albedo[2] * shade, 0.0, 1.0);
   depth = zf;
-  t.color->at(iu, iv) = {to_unorm8(albedo[0] * shade), to_unorm8(albedo[1] * shade), to_unorm8(albedo[2] * shade),
-                         255};
+  t.color->at(iu, iv) = {to_unorm8(r), to_unorm8(g), to_unorm8(b), 255};
   if (t.instance) t.instance->at(iu, iv) = ctx.instance_id;
+  if (t.hsv) t.hsv->at(iu, iv) = hsv8(static_cast<float>(r), static_cast<float>(g), static_cast<float>(b));
 }
 
 void raster_triangle(const Context& ctx, const ScreenVertex& a, const ScreenVertex& b0, const ScreenVertex& c0) {

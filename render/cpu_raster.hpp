@@ -11,7 +11,8 @@
 //   covered only by a top edge (horizontal, interior below) or a left edge (going up)). No back-face culling.
 // - Attributes perspective-correct: barycentrics / Z interpolated linearly in the screen, depth = 1 / interp(1/Z).
 // - Fragment: disc cut (d.d > 1 discarded), z-test strict less (0 = empty), shade = ambient + (1 - ambient)
-//   |n_cam . w| with w = -normalize(p_cam), rgb = round(clamp(albedo shade, 0, 1) 255), alpha 255.
+//   |n_cam . w| with w = -normalize(p_cam), rgb = round(clamp(albedo shade, 0, 1) 255), alpha 255; the optional
+//   hsv target gets hsv8() (render/hsv.hpp) of the clamped float colour, converted to float before the 8-bit rounding.
 #include <Eigen/Core>
 #include <climits>
 #include <cstdint>
@@ -53,6 +54,7 @@ struct Target {
   Image<Rgba8>* color = nullptr;       ///< shaded colour, alpha 255 = covered
   Image<int32_t>* instance = nullptr;  ///< optional: DrawItem::instance_id of the visible fragment
   int row_begin = 0, row_end = INT_MAX;
+  Image<Rgba8>* hsv = nullptr;         ///< optional: (hue8, sat8, int8, 255) of the shaded colour, see hsv.hpp
 };
 
 /// Draws the triangles of `item` in index order into `target` (camera: the whole frame's intrinsics).

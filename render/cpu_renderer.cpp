@@ -76,7 +76,9 @@ Result<std::vector<TileRender>> CpuRenderer::render_tiles(const Camera& camera, 
     tile.roi = *roi;
     tile.depth = DepthImage(roi->width, roi->height, 0.0f);
     tile.color = Image<Rgba8>(roi->width, roi->height, Rgba8{});
+    tile.hsv = Image<Rgba8>(roi->width, roi->height, Rgba8{});
     raster::Target target{roi->u0, roi->v0, &tile.depth, &tile.color};
+    target.hsv = &tile.hsv;
     raster::draw(raster::make_draw_item(*job.model, job.level, job.pose), camera, raster_params(params_), target);
   });
   return tiles;

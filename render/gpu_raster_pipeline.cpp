@@ -1,10 +1,12 @@
 #include "render/gpu_raster_pipeline.hpp"
 
 #include <array>
+#include <vector>
 #include <cstdint>
 #include <cstring>
 
 #include "shaders/raster.frag.spv.h"
+#include "shaders/raster_score.frag.spv.h"
 #include "shaders/raster.vert.spv.h"
 
 namespace hvs::gpu {
@@ -20,28 +22,33 @@ Result<vk::ShaderModule> make_shader(VkDevice dev, const uint32_t* code, size_t 
   return vk::ShaderModule(dev, m);
 }
 
-Result<vk::RenderPass> make_render_pass(VkDevice dev) {
-  std::array<VkAttachmentDescription, 4> att{};
-  const VkFormat formats[4] = {kDepthLinearFormat, kColorFormat, kIdFormat, kZBufferFormat};
-  for (int i = 0; i < 4; ++i) {
+/// Colour attachments `colors`, then the z-buffer.
+Result<vk::RenderPass> make_render_pass(VkDevice dev, const std::vector<VkFormat>& colors_formats) {
+  const uint32_t nc = static_cast<uint32_t>(colors_formats.size());
+  const uint32_t N = nc + 1;
+  std::vector<VkAttachmentDescription> att(N);
+  std::vector<VkFormat> formats = colors_formats;
+  formats.push_back(kZBufferFormat);
+  for (uint32_t i = 0; i < N; ++i) {
+    const bool color = i < nc;
     att[i].format = formats[i];
     att[i].samples = VK_SAMPLE_COUNT_1_BIT;
     // Tiles are cleared one by one with vkCmdClearAttachments; the rest of the atlas is never read.
     att[i].loadOp = VK_ATTACHMENT_LOAD_OP_DONT_CARE;
-    att[i].storeOp = i < 3 ? VK_ATTACHMENT_STORE_OP_STORE : VK_ATTACHMENT_STORE_OP_DONT_CARE;
+    att[i].storeOp = color ? VK_ATTACHMENT_STORE_OP_STORE : VK_ATTACHMENT_STORE_OP_DONT_CARE;
     att[i].stencilLoadOp = VK_ATTACHMENT_LOAD_OP_DONT_CARE;
     att[i].stencilStoreOp = VK_ATTACHMENT_STORE_OP_DONT_CARE;
     att[i].initialLayout = VK_IMAGE_LAYOUT_UNDEFINED;
-    att[i].finalLayout = i < 3 ? VK_IMAGE_LAYOUT_TRANSFER_SRC_OPTIMAL : VK_IMAGE_LAYOUT_DEPTH_STENCIL_ATTACHMENT_OPTIMAL;
+    // GENERAL: read back by transfers and read in place by the scoring compute shaders.
+    att[i].finalLayout = color ? VK_IMAGE_LAYOUT_GENERAL : VK_IMAGE_LAYOUT_DEPTH_STENCIL_ATTACHMENT_OPTIMAL;
   }
-  VkAttachmentReference colors[3] = {{0, VK_IMAGE_LAYOUT_COLOR_ATTACHMENT_OPTIMAL},
-                                     {1, VK_IMAGE_LAYOUT_COLOR_ATTACHMENT_OPTIMAL},
-                                     {2, VK_IMAGE_LAYOUT_COLOR_ATTACHMENT_OPTIMAL}};
-  VkAttachmentReference depth{3, VK_IMAGE_LAYOUT_DEPTH_STENCIL_ATTACHMENT_OPTIMAL};
+  std::vector<VkAttachmentReference> colors(nc);
+  for (uint32_t i = 0; i < nc; ++i) colors[i] = {i, VK_IMAGE_LAYOUT_COLOR_ATTACHMENT_OPTIMAL};
+  VkAttachmentReference depth{nc, VK_IMAGE_LAYOUT_DEPTH_STENCIL_ATTACHMENT_OPTIMAL};
   VkSubpassDescription sub{};
   sub.pipelineBindPoint = VK_PIPELINE_BIND_POINT_GRAPHICS;
-  sub.colorAttachmentCount = 3;
-  sub.pColorAttachments = colors;
+  sub.colorAttachmentCount = nc;
+  sub.pColorAttachments = colors.data();
   sub.pDepthStencilAttachment = &depth;
   // Make the attachment writes visible to the transfer that reads the tiles back (and to later compute).
   VkSubpassDependency dep{};
@@ -60,7 +67,7 @@ Result<vk::RenderPass> make_render_pass(VkDevice dev) {
   dep_in.dstAccessMask = VK_ACCESS_COLOR_ATTACHMENT_WRITE_BIT | VK_ACCESS_DEPTH_STENCIL_ATTACHMENT_WRITE_BIT;
   VkSubpassDependency deps[2] = {dep_in, dep};
   VkRenderPassCreateInfo ci{VK_STRUCTURE_TYPE_RENDER_PASS_CREATE_INFO};
-  ci.attachmentCount = 4;
+  ci.attachmentCount = N;
   ci.pAttachments = att.data();
   ci.subpassCount = 1;
   ci.pSubpasses = &sub;
@@ -87,36 +94,17 @@ Result<vk::DescriptorSetLayout> make_set_layout(VkDevice dev, VkDescriptorType t
   return vk::DescriptorSetLayout(dev, l);
 }
 
-}  // namespace
-
-Result<RasterPipeline> create_raster_pipeline(const vk::Context& ctx) {
-  VkDevice dev = ctx.device();
-  RasterPipeline out;
-  auto rp = make_render_pass(dev);
+/// One render pass + pipeline over `colors` attachments with the given fragment shader.
+Result<RasterVariant> make_variant(VkDevice dev, VkPipelineLayout layout, const std::vector<VkFormat>& colors,
+                                   const uint32_t* frag, size_t frag_bytes) {
+  RasterVariant out;
+  out.color_attachments = static_cast<uint32_t>(colors.size());
+  auto rp = make_render_pass(dev, colors);
   if (!rp) return rp.error();
   out.render_pass = std::move(rp).value();
-  auto l0 = make_set_layout(dev, VK_DESCRIPTOR_TYPE_STORAGE_BUFFER, VK_SHADER_STAGE_VERTEX_BIT);
-  if (!l0) return l0.error();
-  out.instance_layout = std::move(l0).value();
-  auto l1 = make_set_layout(dev, VK_DESCRIPTOR_TYPE_COMBINED_IMAGE_SAMPLER, VK_SHADER_STAGE_FRAGMENT_BIT);
-  if (!l1) return l1.error();
-  out.texture_layout = std::move(l1).value();
-
-  VkDescriptorSetLayout sets[2] = {out.instance_layout, out.texture_layout};
-  VkPushConstantRange push{VK_SHADER_STAGE_VERTEX_BIT | VK_SHADER_STAGE_FRAGMENT_BIT, 0, sizeof(PushConstants)};
-  VkPipelineLayoutCreateInfo lci{VK_STRUCTURE_TYPE_PIPELINE_LAYOUT_CREATE_INFO};
-  lci.setLayoutCount = 2;
-  lci.pSetLayouts = sets;
-  lci.pushConstantRangeCount = 1;
-  lci.pPushConstantRanges = &push;
-  VkPipelineLayout layout;
-  if (VkResult r = vkCreatePipelineLayout(dev, &lci, nullptr, &layout); r != VK_SUCCESS)
-    return vk::vk_error("vkCreatePipelineLayout", r);
-  out.layout = vk::PipelineLayout(dev, layout);
-
   auto vs = make_shader(dev, hvs_raster_vert, sizeof(hvs_raster_vert));
   if (!vs) return vs.error();
-  auto fs = make_shader(dev, hvs_raster_frag, sizeof(hvs_raster_frag));
+  auto fs = make_shader(dev, frag, frag_bytes);
   if (!fs) return fs.error();
   VkPipelineShaderStageCreateInfo stages[2]{};
   stages[0] = {VK_STRUCTURE_TYPE_PIPELINE_SHADER_STAGE_CREATE_INFO, nullptr, 0, VK_SHADER_STAGE_VERTEX_BIT, *vs, "main",
@@ -153,11 +141,11 @@ Result<RasterPipeline> create_raster_pipeline(const vk::Context& ctx) {
   ds.depthTestEnable = VK_TRUE;
   ds.depthWriteEnable = VK_TRUE;
   ds.depthCompareOp = VK_COMPARE_OP_LESS;
-  VkPipelineColorBlendAttachmentState blend[3]{};
+  std::vector<VkPipelineColorBlendAttachmentState> blend(colors.size());
   for (auto& b : blend) b.colorWriteMask = 0xF;
   VkPipelineColorBlendStateCreateInfo cb{VK_STRUCTURE_TYPE_PIPELINE_COLOR_BLEND_STATE_CREATE_INFO};
-  cb.attachmentCount = 3;
-  cb.pAttachments = blend;
+  cb.attachmentCount = static_cast<uint32_t>(blend.size());
+  cb.pAttachments = blend.data();
   VkDynamicState dyn[2] = {VK_DYNAMIC_STATE_VIEWPORT, VK_DYNAMIC_STATE_SCISSOR};
   VkPipelineDynamicStateCreateInfo dy{VK_STRUCTURE_TYPE_PIPELINE_DYNAMIC_STATE_CREATE_INFO};
   dy.dynamicStateCount = 2;
@@ -174,12 +162,48 @@ Result<RasterPipeline> create_raster_pipeline(const vk::Context& ctx) {
   pci.pDepthStencilState = &ds;
   pci.pColorBlendState = &cb;
   pci.pDynamicState = &dy;
-  pci.layout = out.layout;
+  pci.layout = layout;
   pci.renderPass = out.render_pass;
   VkPipeline pipe;
   if (VkResult r = vkCreateGraphicsPipelines(dev, VK_NULL_HANDLE, 1, &pci, nullptr, &pipe); r != VK_SUCCESS)
     return vk::vk_error("vkCreateGraphicsPipelines", r);
   out.pipeline = vk::Pipeline(dev, pipe);
+  return out;
+}
+
+
+}  // namespace
+
+Result<RasterPipeline> create_raster_pipeline(const vk::Context& ctx) {
+  VkDevice dev = ctx.device();
+  RasterPipeline out;
+  auto l0 = make_set_layout(dev, VK_DESCRIPTOR_TYPE_STORAGE_BUFFER, VK_SHADER_STAGE_VERTEX_BIT);
+  if (!l0) return l0.error();
+  out.instance_layout = std::move(l0).value();
+  auto l1 = make_set_layout(dev, VK_DESCRIPTOR_TYPE_COMBINED_IMAGE_SAMPLER, VK_SHADER_STAGE_FRAGMENT_BIT);
+  if (!l1) return l1.error();
+  out.texture_layout = std::move(l1).value();
+
+  VkDescriptorSetLayout sets[2] = {out.instance_layout, out.texture_layout};
+  VkPushConstantRange push{VK_SHADER_STAGE_VERTEX_BIT | VK_SHADER_STAGE_FRAGMENT_BIT, 0, sizeof(PushConstants)};
+  VkPipelineLayoutCreateInfo lci{VK_STRUCTURE_TYPE_PIPELINE_LAYOUT_CREATE_INFO};
+  lci.setLayoutCount = 2;
+  lci.pSetLayouts = sets;
+  lci.pushConstantRangeCount = 1;
+  lci.pPushConstantRanges = &push;
+  VkPipelineLayout layout;
+  if (VkResult r = vkCreatePipelineLayout(dev, &lci, nullptr, &layout); r != VK_SUCCESS)
+    return vk::vk_error("vkCreatePipelineLayout", r);
+  out.layout = vk::PipelineLayout(dev, layout);
+
+  auto full = make_variant(dev, layout, {kDepthLinearFormat, kColorFormat, kIdFormat, kHsvFormat}, hvs_raster_frag,
+                           sizeof(hvs_raster_frag));
+  if (!full) return full.error();
+  out.full = std::move(full).value();
+  auto score = make_variant(dev, layout, {kDepthLinearFormat, kHsvFormat}, hvs_raster_score_frag,
+                            sizeof(hvs_raster_score_frag));
+  if (!score) return score.error();
+  out.score = std::move(score).value();
   return out;
 }
 

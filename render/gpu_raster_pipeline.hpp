@@ -11,6 +11,8 @@ namespace hvs::gpu {
 inline constexpr VkFormat kDepthLinearFormat = VK_FORMAT_R32_SFLOAT;  // linear Z [m]
 inline constexpr VkFormat kColorFormat = VK_FORMAT_R8G8B8A8_UNORM;    // shaded sRGB albedo
 inline constexpr VkFormat kIdFormat = VK_FORMAT_R32_SINT;             // instance id
+inline constexpr VkFormat kHsvFormat = VK_FORMAT_R8G8B8A8_UNORM;      // hue, saturation, intensity, covered
+inline constexpr int kColorAttachments = 4;                           // depth, colour, id, hsv; then the z-buffer
 inline constexpr VkFormat kZBufferFormat = VK_FORMAT_D32_SFLOAT;
 
 /// Per-hypothesis data of a batch, laid out as `Instance` in shaders/common.glsl (std430).
@@ -29,12 +31,19 @@ struct PushConstants {
   float pad;
 };
 
-struct RasterPipeline {
+/// A render pass and its pipeline over a set of the atlas attachments.
+struct RasterVariant {
   vk::RenderPass render_pass;
+  vk::Pipeline pipeline;
+  uint32_t color_attachments = 0;
+};
+
+struct RasterPipeline {
   vk::DescriptorSetLayout instance_layout;  // set 0: instance buffer
   vk::DescriptorSetLayout texture_layout;   // set 1: albedo texture
   vk::PipelineLayout layout;
-  vk::Pipeline pipeline;
+  RasterVariant full;   ///< depth, colour, id, hsv: for images back on the host
+  RasterVariant score;  ///< depth, hsv: all the evidence shaders read (half the fragment output)
 };
 
 Result<RasterPipeline> create_raster_pipeline(const vk::Context& ctx);

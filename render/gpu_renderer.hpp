@@ -11,6 +11,9 @@
 #include "render/vk_context.hpp"
 
 namespace hvs {
+namespace gpu {
+struct RendererState;
+}
 
 struct GpuRendererOptions {
   int atlas_size = 2048;  ///< side of the square tile atlas [px]; grown to the frame size when smaller
@@ -43,6 +46,8 @@ class GpuRenderer final : public Renderer {
   size_t cached_models() const;
 
  private:
+  friend class GpuScorer;  // scores tiles in place on the same atlas (render/gpu_scorer.hpp)
+  gpu::RendererState& state();
   struct Impl;
   explicit GpuRenderer(std::unique_ptr<Impl> impl);
   std::unique_ptr<Impl> impl_;

@@ -107,6 +107,7 @@ Result<RenderModel> build_render_model(const Model& model, const LodParams& para
   out.textured = !model.texture.empty() && model.uvs.size() == model.positions.size();
   out.texture = out.textured ? model.texture : Image<Rgba8>(1, 1, Rgba8{255, 255, 255, 255});
   out.obb = model.obb;
+  out.sites = model.sites;
   out.diameter = model.diameter;
   for (const auto& p : model.positions)
     out.bounding_radius = std::max(out.bounding_radius, (p.cast<double>() - model.obb.center).norm());

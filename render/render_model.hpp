@@ -44,6 +44,7 @@ struct RenderModel {
   Image<Rgba8> texture;              ///< copy of the model's texture (1x1 white when untextured)
   std::vector<RenderLevel> levels;   ///< levels[0] is the full model
   OrientedBox obb;
+  std::vector<CorrelationSite> sites;  ///< the model's correlation sites (model frame)
   double diameter = 0;
   double bounding_radius = 0;        ///< radius of a sphere about obb.center holding the model [m]
 };

@@ -37,6 +37,7 @@ struct TileRender {
   int level = 0;           ///< level of detail drawn
   DepthImage depth;        ///< roi-sized, linear Z [m], 0 = empty
   Image<Rgba8> color;      ///< roi-sized, shaded sRGB albedo; alpha 255 = covered, 0 = empty
+  Image<Rgba8> hsv;        ///< roi-sized, the shaded colour as (hue, saturation, intensity, covered), see hsv.hpp
   bool covered(int u, int v) const { return color.at(u, v).a != 0; }
 };
 

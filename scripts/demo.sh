@@ -1,6 +1,8 @@
 #!/usr/bin/env bash
-# The demo on a fresh Debian 12 machine: packages, build, then render the bundled tape-dispenser scene.
-# Output: out/demo/*_depth.png (uint16 mm), *_color.png, *_depth_vis.png.
+# The demo on a fresh Debian 12 machine: packages, build, then verify the bundled tape-dispenser scene: a
+# synthetic Kinect-like RGB-D frame (assets/demo, made by `hvs synth`) and nine hypotheses, four true and
+# five decoys. Output in out/demo/: results.csv (the accepted hypotheses, BOP19 format), report.json (every
+# hypothesis with its evidence and verdict), 000001_000001_overlay.png and 000001_000001_depth_error.png.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 bash scripts/setup.sh
@@ -8,6 +10,7 @@ BUILD_DIR=${BUILD_DIR:-build}
 cmake -S . -B "$BUILD_DIR" -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo >/dev/null
 cmake --build "$BUILD_DIR" -j"$(nproc)" --target hvs
 OUT=${OUT:-out/demo}
-"$BUILD_DIR/app/hvs" render --dataset assets/demo --hypotheses assets/demo/hypotheses.csv --out "$OUT"
-echo "demo: images in $OUT"
+"$BUILD_DIR/app/hvs" verify --dataset assets/demo --hypotheses assets/demo/hypotheses.csv \
+  --out "$OUT/results.csv" --report "$OUT/report.json" --overlays "$OUT"
+echo "demo: results in $OUT"
 ls -1 "$OUT"

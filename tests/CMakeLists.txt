@@ -15,4 +15,5 @@ endfunction()
 
 include(${CMAKE_CURRENT_SOURCE_DIR}/core_tests.cmake)
 include(${CMAKE_CURRENT_SOURCE_DIR}/render_tests.cmake)
+include(${CMAKE_CURRENT_SOURCE_DIR}/verify_tests.cmake)
 include(${CMAKE_CURRENT_SOURCE_DIR}/app_tests.cmake)

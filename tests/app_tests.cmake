@@ -2,3 +2,7 @@
 hvs_add_test(test_cli_render SOURCES app/test_cli_render.cpp LIBS GTest::gmock opencv_core opencv_imgcodecs)
 add_dependencies(test_cli_render hvs)
 target_compile_definitions(test_cli_render PRIVATE HVS_CLI="$<TARGET_FILE:hvs>")
+hvs_add_test(test_cli_verify SOURCES app/test_cli_verify.cpp
+  LIBS GTest::gmock hvs::core nlohmann_json::nlohmann_json opencv_core opencv_imgproc opencv_imgcodecs)
+add_dependencies(test_cli_verify hvs)
+target_compile_definitions(test_cli_verify PRIVATE HVS_CLI="$<TARGET_FILE:hvs>")

@@ -93,7 +93,7 @@ Part make_base() {
              {Eigen::Vector3d(-0.8 * kCm, 0, 3.2 * kCm), {1, 0, 1}, "cradle_rear_corner"},
              {Eigen::Vector3d(0.8 * kCm, 0, 3.2 * kCm), {-1, 0, 1}, "cradle_front_corner"},
              {Eigen::Vector3d(4.0 * kCm, 0, 1.8 * kCm), {0.5, 0, 1}, "ramp_foot"},
-             {Eigen::Vector3d(6.25 * kCm, 2.75 * kCm, 1.8 * kCm), {1, 1, 1}, "front_corner"}};
+             {Eigen::Vector3d(2.6 * kCm, 0, 4.5 * kCm), {0.5, 0, 1}, "ramp_top"}};
   return p;
 }
 

@@ -1,8 +1,10 @@
 // hvs_make_demo_scene ASSETS_DIR: writes the demo scene as a BOP dataset under ASSETS_DIR/demo:
-//   camera.json, models/obj_00000{1..4}.glb (links to the generated models), test/000001/scene_camera.json,
-//   test/000001/scene_gt.json (the true poses) and hypotheses.csv (BOP results format).
+//   camera.json, models/obj_00000{1..4}.glb (links to the generated models), test/000001/scene_camera.json
+//   (with the camera's pose in the world, which `hvs synth --table` needs), test/000001/scene_gt.json (the true
+//   poses) and hypotheses.csv (BOP results format): the four true poses and five decoys (kDecoys).
 // The tape-dispenser parts and the label box stand on a table (world z = 0, Z up), seen from 0.57 m at
-// about 48 degrees down. Deterministic: every number below is fixed.
+// about 48 degrees down. The images (rgb/, depth/) are made from scene_gt.json by `hvs synth`.
+// Deterministic: every number below is fixed.
 #include <Eigen/Geometry>
 
 #include <cmath>
@@ -29,6 +31,25 @@ const Placed kObjects[] = {
     {3, "tape_dispenser_cover.glb", {0.115, -0.010, 0.022}, 30.0},
     {4, "label_box.glb", {0.000, -0.090, 0.020}, 5.0},
 };
+
+/// A wrong hypothesis, as a detector might propose it: a true object moved in the world (about its centre), or
+/// one placed where nothing is.
+struct Decoy {
+  int obj_id;
+  const char* what;
+  Eigen::Vector3d centre;  // world [m]
+  double yaw_deg;          // about world Z
+  double prior;            // the "detector" score in the CSV
+};
+
+const Decoy kDecoys[] = {
+    {1, "base shifted 3.5 cm sideways", {-0.065, 0.020, 0.0225}, 10.0, 0.81},
+    {2, "roller floating 6 cm above its place", {0.020, 0.075, 0.100}, -20.0, 0.70},
+    {2, "a second roller where there is none", {-0.180, -0.120, 0.040}, 60.0, 0.66},
+    {3, "cover turned by 90 degrees", {0.115, -0.010, 0.022}, 120.0, 0.77},
+    {4, "label box turned by 180 degrees", {0.000, -0.090, 0.020}, 185.0, 0.93},
+};
+const double kTruePrior[] = {0.92, 0.88, 0.85, 0.95};
 
 constexpr double kFx = 580.0, kFy = 580.0, kCx = 319.5, kCy = 239.5;
 constexpr int kWidth = 640, kHeight = 480;
@@ -92,6 +113,18 @@ int main(int argc, char** argv) {
   csv << "scene_id,im_id,obj_id,score,R,t,time\n";
   gt << "{\"1\": [";
   bool first = true;
+  auto pose_of = [&](const Eigen::Vector3d& centre, double yaw_deg, double* R, double* t) {
+    Eigen::Isometry3d T_world_model = Eigen::Isometry3d::Identity();
+    T_world_model.linear() = Eigen::AngleAxisd(yaw_deg * M_PI / 180.0, Eigen::Vector3d::UnitZ()).toRotationMatrix();
+    T_world_model.translation() = centre;
+    const Eigen::Isometry3d T = T_cam_world * T_world_model;
+    for (int r = 0; r < 3; ++r) {
+      for (int c = 0; c < 3; ++c) R[r * 3 + c] = T.linear()(r, c);
+      t[r] = T.translation()(r);
+    }
+  };
+  char prior[32];
+  int line = 1;  // the header
   for (const Placed& o : kObjects) {
     char link[32];
     std::snprintf(link, sizeof link, "obj_%06d.glb", o.obj_id);
@@ -100,16 +133,21 @@ int main(int argc, char** argv) {
     fs::remove(l, ec);
     fs::create_symlink(fs::path("..") / ".." / o.file, l);
 
-    Eigen::Isometry3d T_world_model = Eigen::Isometry3d::Identity();
-    T_world_model.linear() = Eigen::AngleAxisd(o.yaw_deg * M_PI / 180.0, Eigen::Vector3d::UnitZ()).toRotationMatrix();
-    T_world_model.translation() = o.centre;
-    const Eigen::Isometry3d T = T_cam_world * T_world_model;
     double R[9], t[3];
-    for (int r = 0; r < 3; ++r) {
-      for (int c = 0; c < 3; ++c) R[r * 3 + c] = T.linear()(r, c);
-      t[r] = T.translation()(r);
+    pose_of(o.centre, o.yaw_deg, R, t);
+    std::snprintf(prior, sizeof prior, "%.2f", kTruePrior[o.obj_id - 1]);
+    csv << "1,1," << o.obj_id << "," << prior << "," << numbers(R, 9, 1, " ") << "," << numbers(t, 3, 1000, " ")
+        << ",-1\n";
+    std::printf("hypotheses.csv line %d: obj %d, true pose\n", ++line, o.obj_id);
+    for (const Decoy& d : kDecoys) {
+      if (d.obj_id != o.obj_id) continue;
+      double Rd[9], td[3];
+      pose_of(d.centre, d.yaw_deg, Rd, td);
+      std::snprintf(prior, sizeof prior, "%.2f", d.prior);
+      csv << "1,1," << d.obj_id << "," << prior << "," << numbers(Rd, 9, 1, " ") << "," << numbers(td, 3, 1000, " ")
+          << ",-1\n";
+      std::printf("hypotheses.csv line %d: obj %d, decoy: %s\n", ++line, d.obj_id, d.what);
     }
-    csv << "1,1," << o.obj_id << ",1," << numbers(R, 9, 1, " ") << "," << numbers(t, 3, 1000, " ") << ",-1\n";
     gt << (first ? "" : ", ") << "{\"cam_R_m2c\": [" << numbers(R, 9, 1, ", ") << "], \"cam_t_m2c\": ["
        << numbers(t, 3, 1000, ", ") << "], \"obj_id\": " << o.obj_id << "}";
     first = false;

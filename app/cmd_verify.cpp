@@ -1,0 +1,281 @@
+// `hvs verify`: every image of a hypothesis file verified against its observed frame. Writes the accepted
+// hypotheses as a BOP results CSV, a report.json with everything, and optionally overlay pictures.
+#include <algorithm>
+#include <chrono>
+#include <cstdio>
+#include <filesystem>
+#include <map>
+#include <memory>
+#include <set>
+
+#include "app/commands.hpp"
+#include "app/dataset_models.hpp"
+#include "app/overlays.hpp"
+#include "app/progress.hpp"
+#include "app/verify_report.hpp"
+#include "render/cpu_renderer.hpp"
+#include "render/gpu_renderer.hpp"
+#include "verify/gpu_backend.hpp"
+#include "verify/sites.hpp"
+
+namespace fs = std::filesystem;
+
+namespace hvs::app {
+namespace {
+
+using Clock = std::chrono::steady_clock;
+double seconds_since(Clock::time_point t) { return std::chrono::duration<double>(Clock::now() - t).count(); }
+
+std::string stem_of(int scene, int im) {
+  char buf[32];
+  std::snprintf(buf, sizeof buf, "%06d_%06d", scene, im);
+  return buf;
+}
+
+/// The evidence backend and a renderer for the pictures, on the device the user asked for.
+struct Engine {
+  std::unique_ptr<vk::Context> context;
+  std::unique_ptr<EvidenceBackend> backend;
+  std::unique_ptr<Renderer> renderer;
+  std::string device = "cpu";
+};
+
+Result<Engine> make_engine(const VerifyCommandArgs& args, const RenderModelLibrary& library,
+                           const VerifyParams& params) {
+  Engine e;
+  const RenderParams render;
+  if (args.backend == "cpu") {
+    e.backend = make_cpu_backend(library, render, params.evidence);
+    e.renderer = std::make_unique<CpuRenderer>(library, render);
+    return e;
+  }
+  vk::ContextOptions o;
+  o.device_name = args.device;
+  auto c = vk::Context::create(o);
+  if (!c) return Error{c.message() + " (use --backend cpu to verify without Vulkan)"};
+  e.context = std::move(c).value();
+  e.device = e.context->info().name;
+  auto b = make_gpu_backend(*e.context, library, render, params.evidence);
+  if (!b) return b.error();
+  e.backend = std::move(b).value();
+  auto g = GpuRenderer::create(*e.context, library, render);
+  if (!g) return g.error();
+  e.renderer = std::move(g).value();
+  return e;
+}
+
+/// The image's overlay and depth-error pictures; returns the files written.
+Result<std::vector<std::string>> write_pictures(Renderer& renderer, const std::string& dir, const ImageRecord& im,
+                                                const Frame& frame, const std::vector<Hypothesis>& hyps,
+                                                const std::vector<HypothesisResult>& results,
+                                                const VerifyParams& params) {
+  auto tiles = renderer.render_tiles(frame.camera, hyps);
+  if (!tiles) return tiles.error();
+  std::vector<OverlayItem> items;
+  std::vector<Hypothesis> accepted;
+  for (const HypothesisResult& r : results) {
+    items.push_back({&(*tiles)[r.index], r.hypothesis.model_id, r.verdict.score, r.verdict.accepted,
+                     r.verdict.accepted ? "" : reason_name(r.verdict.reason), r.evidence.sites});
+    if (r.verdict.accepted) accepted.push_back(r.hypothesis);
+  }
+  const std::string base = (fs::path(dir) / stem_of(im.scene_id, im.im_id)).string();
+  const std::string overlay = base + "_overlay.png", depth_error = base + "_depth_error.png";
+  if (Status s = write_overlay(overlay, frame, items, params.min_site_ncc); !s) return s.error();
+  DepthImage rendered(frame.camera.width, frame.camera.height);
+  if (!accepted.empty()) {
+    auto full = renderer.render_full(frame.camera, accepted);
+    if (!full) return full.error();
+    rendered = std::move(full->depth);
+  }
+  // Clipped at the depth tolerance th(z) = max(floor, k z^2) of render/evidence.hpp at the median rendered depth.
+  std::vector<float> z;
+  for (float d : rendered.data)
+    if (d > 0) z.push_back(d);
+  double zmed = 0;
+  if (!z.empty()) {
+    std::nth_element(z.begin(), z.begin() + z.size() / 2, z.end());
+    zmed = z[z.size() / 2];
+  }
+  const EvidenceParams& ep = params.evidence;
+  const double clip = std::max<double>(ep.depth_inlier_m, ep.depth_inlier_per_m2 * zmed * zmed);
+  if (Status s = write_depth_error(depth_error, frame, rendered, clip); !s) return s.error();
+  return std::vector<std::string>{overlay, depth_error};
+}
+
+/// One image's verdicts as a table on stdout, best first.
+void print_image(const ImageRecord& im, const std::vector<HypothesisResult>& results,
+                 const std::vector<int>& line_of) {
+  int accepted = 0;
+  for (const HypothesisResult& r : results) accepted += r.verdict.accepted;
+  std::printf("scene %d image %d: %zu hypotheses, %d accepted, %.3f s\n", im.scene_id, im.im_id, results.size(),
+              accepted, im.time_s);
+  std::printf("  %5s %6s %5s  %-8s %5s  %-20s %s\n", "line", "obj_id", "prior", "verdict", "score", "reason",
+              "detail");
+  for (const HypothesisResult& r : results)
+    std::printf("  %5d %6d %5.2f  %-8s %5.3f  %-20s %s\n", line_of[r.index], r.hypothesis.model_id,
+                r.hypothesis.prior_score, r.verdict.accepted ? "accepted" : "rejected", r.verdict.score,
+                r.verdict.accepted ? "-" : reason_name(r.verdict.reason), r.verdict.detail.c_str());
+  std::fflush(stdout);
+}
+
+}  // namespace
+
+int run_verify(const VerifyCommandArgs& args) {
+  const auto t_start = Clock::now();
+  RunReport report;
+  report.dataset = args.dataset;
+  report.hypotheses_csv = args.hypotheses;
+  report.results_csv = args.out;
+  report.backend = args.backend;
+  int failures = 0;
+  auto problem = [&](ReportError e) {
+    std::fprintf(stderr, "hvs verify: %s\n", e.message.c_str());
+    report.errors.push_back(std::move(e));
+    ++failures;
+  };
+  auto finish = [&](int verified_images) {
+    report.wall_s = seconds_since(t_start);
+    if (!args.report.empty())
+      if (Status s = write_report(args.report, report); !s) problem({args.report, 0, -1, -1, s.message()});
+    return failures == 0 && verified_images > 0 ? 0 : (verified_images > 0 ? 1 : 2);
+  };
+
+  auto dataset = open_bop_dataset(args.dataset);
+  if (!dataset) return problem({args.dataset, 0, -1, -1, dataset.message()}), finish(0);
+  auto csv = read_bop_results(args.hypotheses);
+  if (!csv) return problem({args.hypotheses, 0, -1, -1, csv.message()}), finish(0);
+  report.csv_rows = static_cast<int>(csv->rows.size() + csv->errors.size());
+  for (const CsvRowError& e : csv->errors) problem({args.hypotheses, e.line, -1, -1, "skipped " + e.message});
+  for (const std::string& dir : {fs::path(args.out).parent_path().string(), args.overlays}) {
+    std::error_code ec;
+    if (!dir.empty()) fs::create_directories(dir, ec);
+    if (ec) return problem({dir, 0, -1, -1, "cannot create " + dir + ": " + ec.message()}), finish(0);
+  }
+
+  // The rows of the images asked for, grouped by image in (scene, image) order, CSV order within.
+  std::map<std::pair<int, int>, ImageRecord> images;
+  std::set<int> obj_ids;
+  for (const BopResultRow& r : csv->rows) {
+    if ((args.scene >= 0 && r.scene_id != args.scene) || (args.im_id >= 0 && r.im_id != args.im_id)) continue;
+    ImageRecord& im = images[{r.scene_id, r.im_id}];
+    im.scene_id = r.scene_id, im.im_id = r.im_id;
+    im.hypotheses.push_back({r.line, r.hypothesis, std::nullopt, {}, {}});
+    obj_ids.insert(r.hypothesis.model_id);
+  }
+  if (images.empty()) {
+    std::string what = args.hypotheses + ": no usable hypotheses";
+    if (args.scene >= 0) what += " for scene " + std::to_string(args.scene);
+    if (args.im_id >= 0) what += " image " + std::to_string(args.im_id);
+    problem({args.hypotheses, 0, args.scene, args.im_id, what});
+    (void)write_bop_results(args.out, {});
+    return finish(0);
+  }
+
+  // Models once; those without correlation sites get automatic ones before they become renderable.
+  const auto t_models = Clock::now();
+  LoadedModels loaded = load_dataset_models(*dataset, obj_ids);
+  std::vector<Model> models;
+  for (auto& [id, m] : loaded.models) models.push_back(std::move(m));
+  if (auto n = prepare_models_for_verification(models); !n) return problem({"", 0, -1, -1, n.message()}), finish(0);
+  RenderModelLibrary library;
+  std::map<int, std::vector<std::string>> site_names;
+  for (const Model& m : models) {
+    for (const CorrelationSite& s : m.sites) site_names[m.id].push_back(s.name);
+    if (Status s = library.add(m); !s) loaded.failed.emplace(m.id, s.message());
+  }
+  report.models_s = seconds_since(t_models);
+  for (auto& [key, im] : images)
+    for (HypothesisRecord& h : im.hypotheses) {
+      const int id = h.hypothesis.model_id;
+      if (auto f = loaded.failed.find(id); f != loaded.failed.end()) {
+        h.error = args.hypotheses + " line " + std::to_string(h.line) + ": unknown obj_id " + std::to_string(id) +
+                  ": " + f->second;
+        problem({args.hypotheses, h.line, im.scene_id, im.im_id, h.error});
+      } else {
+        h.site_names = site_names[id];
+      }
+    }
+
+  const VerifyParams params;
+  report.params = params;
+  auto engine = make_engine(args, library, params);
+  if (!engine) return problem({"", 0, -1, -1, engine.message()}), finish(0);
+  report.device = engine->device;
+  if (engine->context) std::fprintf(stderr, "hvs verify: Vulkan device %s\n", engine->device.c_str());
+
+  std::vector<BopResultRow> accepted_rows;
+  int verified = 0;
+  Progress progress("verify", static_cast<long>(images.size()), args.progress);
+  for (auto& [key, im] : images) {
+    const auto t_image = Clock::now();
+    auto skip = [&](const std::string& why) {
+      im.error = why;
+      for (HypothesisRecord& h : im.hypotheses)
+        if (h.error.empty()) h.error = "image skipped: " + why;
+      problem({args.dataset, 0, im.scene_id, im.im_id,
+               "scene " + std::to_string(im.scene_id) + " image " + std::to_string(im.im_id) + " skipped: " + why});
+      progress.tick();
+    };
+    std::vector<Hypothesis> hyps;
+    std::vector<int> record_of, line_of;  // per hypothesis sent to the verifier
+    for (size_t i = 0; i < im.hypotheses.size(); ++i)
+      if (im.hypotheses[i].error.empty()) {
+        hyps.push_back(im.hypotheses[i].hypothesis);
+        record_of.push_back(static_cast<int>(i));
+        line_of.push_back(im.hypotheses[i].line);
+      }
+    if (hyps.empty()) {
+      skip("none of its hypotheses has a known model");
+      continue;
+    }
+    auto frame = load_bop_frame(*dataset, im.scene_id, im.im_id);
+    im.load_s = seconds_since(t_image);
+    if (!frame) {
+      skip(frame.message());
+      continue;
+    }
+    const auto t_verify = Clock::now();
+    auto results = verify_hypotheses(*engine->backend, *frame, hyps, params);
+    im.verify_s = seconds_since(t_verify);
+    if (!results) {
+      skip(results.message());
+      continue;
+    }
+    im.time_s = seconds_since(t_image);
+    im.verified = true;
+    ++verified;
+    for (const HypothesisResult& r : *results) {
+      im.hypotheses[record_of[r.index]].result = r;
+      if (!r.verdict.accepted) continue;
+      BopResultRow row;
+      row.scene_id = im.scene_id, row.im_id = im.im_id, row.time = im.time_s, row.line = line_of[r.index];
+      row.hypothesis = r.hypothesis;
+      row.hypothesis.prior_score = r.verdict.score;
+      accepted_rows.push_back(row);
+    }
+    if (!args.overlays.empty()) {
+      const auto t_overlay = Clock::now();
+      auto files = write_pictures(*engine->renderer, args.overlays, im, *frame, hyps, *results, params);
+      if (files) im.outputs = *files;
+      else problem({args.overlays, 0, im.scene_id, im.im_id, "overlays: " + files.message()});
+      im.overlay_s = seconds_since(t_overlay);
+    }
+    progress.tick();
+    print_image(im, *results, line_of);
+  }
+  progress.finish();
+  if (engine->context)  // with HVS_VK_VALIDATION=1: any message is a bug worth a non-zero exit code
+    for (const std::string& m : engine->context->validation_messages())
+      problem({"vulkan", 0, -1, -1, "Vulkan validation: " + m});
+
+  for (auto& [key, im] : images) report.images.push_back(std::move(im));
+  if (Status s = write_bop_results(args.out, accepted_rows); !s) problem({args.out, 0, -1, -1, s.message()});
+  const int code = finish(verified);
+  std::fprintf(stderr, "hvs verify: %d of %zu image(s) verified, %zu hypothesis(es) accepted, %d problem(s); %s%s%s\n",
+               verified, report.images.size(), accepted_rows.size(), failures, args.out.c_str(),
+               args.report.empty() ? "" : (", " + args.report).c_str(),
+               args.overlays.empty() ? "" : (", " + args.overlays + "/").c_str());
+  return code;
+}
+
+}  // namespace hvs::app

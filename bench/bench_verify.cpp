@@ -1,0 +1,124 @@
+// Hypotheses verified per second (render + every cue) on the real LM-O frame, for N hypotheses of the can
+// around its ground-truth pose: the GPU batch path (GpuScorer: tiles rendered and scored in place, counters
+// read back), the CPU reference (CpuRenderer tiles + score_tile), and a naive path (one full-frame render
+// read back per hypothesis, compared on the CPU). Same hypotheses for all three, in one run.
+// Usage: bench_verify [--data DIR] [--repeats R] [--max-n N] [--naive-max-n N] [--only-gpu N]
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <cstring>
+#include <functional>
+#include <random>
+#include <string>
+#include <vector>
+
+#include "core/bop.hpp"
+#include "render/cpu_renderer.hpp"
+#include "render/gpu_scorer.hpp"
+#include "verify/sites.hpp"
+#include "verify/verifier.hpp"
+
+using namespace hvs;
+
+namespace {
+
+double median_seconds(int repeats, const std::function<void()>& fn) {
+  std::vector<double> t;
+  for (int r = 0; r < repeats; ++r) {
+    const auto a = std::chrono::steady_clock::now();
+    fn();
+    t.push_back(std::chrono::duration<double>(std::chrono::steady_clock::now() - a).count());
+  }
+  std::sort(t.begin(), t.end());
+  return t[t.size() / 2];
+}
+
+std::vector<Hypothesis> around(const Pose& gt, int n, unsigned seed) {
+  std::mt19937 rng(seed);
+  std::normal_distribution<double> g(0, 1);
+  std::vector<Hypothesis> out;
+  for (int i = 0; i < n; ++i) {
+    Pose p = gt;
+    const Eigen::Vector3d axis = Eigen::Vector3d(g(rng), g(rng), g(rng)).normalized();
+    p.R = Eigen::AngleAxisd(0.3 * g(rng), axis).toRotationMatrix() * gt.R;
+    p.t += Eigen::Vector3d(g(rng), g(rng), g(rng)) * 0.03;
+    out.push_back({5, p, 0.5});
+  }
+  return out;
+}
+
+/// The naive path: the whole frame rendered for one hypothesis, read back, compared pixel by pixel.
+long naive_compare(GpuRenderer& r, const ObservedFrame& obs, const Hypothesis& h, float th) {
+  auto full = r.render_full(obs.camera, {h});
+  if (!full) return 0;
+  long inliers = 0;
+  for (size_t i = 0; i < full->depth.data.size(); ++i) {
+    const float d = full->depth.data[i], o = obs.depth.data[i];
+    if (d > 0 && o > 0 && std::abs(d - o) < th) ++inliers;
+  }
+  return inliers;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  std::string data = HVS_SHARED_DATA;
+  int repeats = 3, max_n = 10000, naive_max = 1000, only_gpu = 0;
+  for (int i = 1; i + 1 < argc; i += 2) {
+    if (!std::strcmp(argv[i], "--data")) data = argv[i + 1];
+    else if (!std::strcmp(argv[i], "--repeats")) repeats = std::max(1, std::atoi(argv[i + 1]));
+    else if (!std::strcmp(argv[i], "--max-n")) max_n = std::atoi(argv[i + 1]);
+    else if (!std::strcmp(argv[i], "--naive-max-n")) naive_max = std::atoi(argv[i + 1]);
+    else if (!std::strcmp(argv[i], "--only-gpu")) only_gpu = std::atoi(argv[i + 1]);
+  }
+  auto ds = open_bop_dataset(data + "/bop_lmo_sample");
+  if (!ds) return std::fprintf(stderr, "bench_verify: %s\n", ds.message().c_str()), 2;
+  auto frame = load_bop_frame(*ds, 2, 3);
+  auto gt = read_scene_gt(ds->scene_dir(2) + "/scene_gt.json");
+  auto can = load_bop_model(*ds, 5);
+  if (!frame || !gt || !can) return std::fprintf(stderr, "bench_verify: cannot load the LM-O sample\n"), 2;
+  can->sites = select_sites(*can);
+  RenderModelLibrary lib;
+  if (!lib.add(*can)) return 2;
+  Pose gt_pose;
+  for (const auto& e : gt->at(3))
+    if (e.obj_id == 5) gt_pose = e.T_cam_model;
+  auto obs = prepare_observed(*frame);
+  if (!obs) return std::fprintf(stderr, "bench_verify: %s\n", obs.message().c_str()), 2;
+  auto ctx = vk::Context::create();
+  if (!ctx) return std::fprintf(stderr, "bench_verify: %s\n", ctx.message().c_str()), 2;
+  auto scorer = GpuScorer::create(**ctx, lib);
+  if (!scorer) return std::fprintf(stderr, "bench_verify: %s\n", scorer.message().c_str()), 2;
+
+  if (only_gpu > 0) {  // for peak-memory runs under /usr/bin/time -v
+    const auto hyps = around(gt_pose, only_gpu, 99);
+    const double t = median_seconds(1, [&] { (void)(*scorer)->score(*obs, hyps); });
+    std::printf("GPU batch, N = %d: %.3f s, %.0f hypotheses/s, %d pages\n", only_gpu, t, only_gpu / t,
+                (*scorer)->last_stats().pages);
+    return 0;
+  }
+  auto cpu = make_cpu_backend(lib, {}, {});
+  std::printf("device: %s; LM-O scene 2 image 3 (640x480), can (%zu triangles, %zu sites); median of %d runs\n\n",
+              (*ctx)->info().name.c_str(), can->triangle_count(), can->sites.size(), repeats);
+  std::printf("| N | path | time [ms] | hypotheses/s | ratio vs GPU batch |\n|---:|---|---:|---:|---:|\n");
+  for (int n : {10, 100, 1000, 10000}) {
+    if (n > max_n) break;
+    const auto hyps = around(gt_pose, n, 1000 + n);
+    (void)(*scorer)->score(*obs, hyps);  // warm-up (model upload)
+    const double tg = median_seconds(repeats, [&] { (void)(*scorer)->score(*obs, hyps); });
+    const double tc = median_seconds(repeats, [&] { (void)cpu->score(*obs, hyps); });
+    auto row = [&](const char* path, double t) {
+      std::printf("| %d | %s | %.1f | %.0f | %.2f |\n", n, path, t * 1e3, n / t, t / tg);
+    };
+    row("GPU batch (tiles, in-place compute)", tg);
+    row("CPU reference", tc);
+    if (n <= naive_max) {
+      const double tn = median_seconds(repeats, [&] {
+        for (const auto& h : hyps) (void)naive_compare((*scorer)->renderer(), *obs, h, 0.01f);
+      });
+      row("naive (full frame per hypothesis)", tn);
+    }
+  }
+  return 0;
+}

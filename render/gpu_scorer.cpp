@@ -1,0 +1,314 @@
+#include "render/gpu_scorer.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <cstring>
+
+#include "render/gpu_renderer_impl.hpp"
+#include "shaders/evidence.comp.spv.h"
+#include "shaders/sites.comp.spv.h"
+
+namespace hvs {
+namespace {
+
+// Layouts shared with shaders/evidence.comp and shaders/sites.comp (std430).
+struct TileEntry {
+  int32_t atlas_roi[4];  // atlas x, y, frame u0, v0
+  int32_t size[4];       // w, h, photometric, 0
+};
+struct SiteEntry {
+  int32_t uv_tile[4];  // u, v, tile index, in_front
+  float z[4];
+};
+struct ScorePush {
+  int32_t frame_w, frame_h;
+  float th;
+  uint32_t min_sat8;
+  int32_t ncc_window;
+  float site_depth;
+  int32_t n_tiles, n_sites;
+  float th_per_m2;
+};
+constexpr int kCountersPerTile = 10;
+constexpr int kWordsPerSite = 8;
+constexpr int kBindings = 8;
+
+Result<vk::Pipeline> make_compute(VkDevice dev, VkPipelineLayout layout, const uint32_t* code, size_t bytes) {
+  VkShaderModuleCreateInfo mci{VK_STRUCTURE_TYPE_SHADER_MODULE_CREATE_INFO};
+  mci.codeSize = bytes;
+  mci.pCode = code;
+  VkShaderModule m;
+  if (VkResult r = vkCreateShaderModule(dev, &mci, nullptr, &m); r != VK_SUCCESS)
+    return vk::vk_error("vkCreateShaderModule (compute)", r);
+  vk::ShaderModule module(dev, m);
+  VkComputePipelineCreateInfo ci{VK_STRUCTURE_TYPE_COMPUTE_PIPELINE_CREATE_INFO};
+  ci.stage = {VK_STRUCTURE_TYPE_PIPELINE_SHADER_STAGE_CREATE_INFO, nullptr, 0, VK_SHADER_STAGE_COMPUTE_BIT, m, "main",
+              nullptr};
+  ci.layout = layout;
+  VkPipeline p;
+  if (VkResult r = vkCreateComputePipelines(dev, VK_NULL_HANDLE, 1, &ci, nullptr, &p); r != VK_SUCCESS)
+    return vk::vk_error("vkCreateComputePipelines", r);
+  return vk::Pipeline(dev, p);
+}
+
+SiteVisibility visibility_from(uint32_t code) {
+  switch (code) {
+    case 0: return SiteVisibility::Visible;
+    case 2: return SiteVisibility::SelfOccluded;
+    case 3: return SiteVisibility::Occluded;
+    case 4: return SiteVisibility::NoDepth;
+    default: return SiteVisibility::OutsideFrame;
+  }
+}
+
+}  // namespace
+
+struct GpuScorer::Impl {
+  const vk::Context& ctx;
+  EvidenceParams params;
+  vk::DescriptorSetLayout set_layout;
+  vk::PipelineLayout layout;
+  vk::Pipeline evidence_pipe, sites_pipe;
+  vk::DescriptorPool pool;
+  VkDescriptorSet set = VK_NULL_HANDLE;
+  vk::BufferAlloc obs_depth, obs_hsv, tiles, sites, counters, site_out;  // host-visible
+
+  explicit Impl(const vk::Context& c) : ctx(c) {}
+
+  Status init() {
+    VkDevice dev = ctx.device();
+    VkDescriptorSetLayoutBinding b[kBindings]{};
+    for (uint32_t i = 0; i < kBindings; ++i) {
+      b[i].binding = i;
+      b[i].descriptorType = i < 2 ? VK_DESCRIPTOR_TYPE_STORAGE_IMAGE : VK_DESCRIPTOR_TYPE_STORAGE_BUFFER;
+      b[i].descriptorCount = 1;
+      b[i].stageFlags = VK_SHADER_STAGE_COMPUTE_BIT;
+    }
+    VkDescriptorSetLayoutCreateInfo lci{VK_STRUCTURE_TYPE_DESCRIPTOR_SET_LAYOUT_CREATE_INFO};
+    lci.bindingCount = kBindings;
+    lci.pBindings = b;
+    VkDescriptorSetLayout sl;
+    if (VkResult r = vkCreateDescriptorSetLayout(dev, &lci, nullptr, &sl); r != VK_SUCCESS)
+      return vk::vk_error("vkCreateDescriptorSetLayout (scoring)", r);
+    set_layout = vk::DescriptorSetLayout(dev, sl);
+    VkPushConstantRange push{VK_SHADER_STAGE_COMPUTE_BIT, 0, sizeof(ScorePush)};
+    VkPipelineLayoutCreateInfo pci{VK_STRUCTURE_TYPE_PIPELINE_LAYOUT_CREATE_INFO};
+    pci.setLayoutCount = 1;
+    pci.pSetLayouts = &sl;
+    pci.pushConstantRangeCount = 1;
+    pci.pPushConstantRanges = &push;
+    VkPipelineLayout pl;
+    if (VkResult r = vkCreatePipelineLayout(dev, &pci, nullptr, &pl); r != VK_SUCCESS)
+      return vk::vk_error("vkCreatePipelineLayout (scoring)", r);
+    layout = vk::PipelineLayout(dev, pl);
+    auto e = make_compute(dev, pl, hvs_evidence_comp, sizeof(hvs_evidence_comp));
+    if (!e) return e.error();
+    evidence_pipe = std::move(e).value();
+    auto s = make_compute(dev, pl, hvs_sites_comp, sizeof(hvs_sites_comp));
+    if (!s) return s.error();
+    sites_pipe = std::move(s).value();
+    VkDescriptorPoolSize sizes[2] = {{VK_DESCRIPTOR_TYPE_STORAGE_IMAGE, 2}, {VK_DESCRIPTOR_TYPE_STORAGE_BUFFER, 6}};
+    VkDescriptorPoolCreateInfo dpi{VK_STRUCTURE_TYPE_DESCRIPTOR_POOL_CREATE_INFO};
+    dpi.maxSets = 1;
+    dpi.poolSizeCount = 2;
+    dpi.pPoolSizes = sizes;
+    VkDescriptorPool dp;
+    if (VkResult r = vkCreateDescriptorPool(dev, &dpi, nullptr, &dp); r != VK_SUCCESS)
+      return vk::vk_error("vkCreateDescriptorPool (scoring)", r);
+    pool = vk::DescriptorPool(dev, dp);
+    VkDescriptorSetAllocateInfo dai{VK_STRUCTURE_TYPE_DESCRIPTOR_SET_ALLOCATE_INFO};
+    dai.descriptorPool = dp;
+    dai.descriptorSetCount = 1;
+    dai.pSetLayouts = &sl;
+    if (VkResult r = vkAllocateDescriptorSets(dev, &dai, &set); r != VK_SUCCESS)
+      return vk::vk_error("vkAllocateDescriptorSets (scoring)", r);
+    return {};
+  }
+
+  Status ensure(vk::BufferAlloc& buf, VkDeviceSize bytes) {
+    bytes = std::max<VkDeviceSize>(bytes, 256);
+    if (buf.buffer && buf.size >= bytes) return {};
+    auto b = ctx.create_buffer(bytes + bytes / 2, VK_BUFFER_USAGE_STORAGE_BUFFER_BIT, true);
+    if (!b) return b.error();
+    buf = std::move(b).value();
+    return {};
+  }
+
+  void write_set(const gpu::RendererState& st) {
+    VkDescriptorImageInfo images[2] = {{VK_NULL_HANDLE, st.att_depth.view, VK_IMAGE_LAYOUT_GENERAL},
+                                       {VK_NULL_HANDLE, st.att_hsv.view, VK_IMAGE_LAYOUT_GENERAL}};
+    const vk::BufferAlloc* bufs[6] = {&obs_depth, &obs_hsv, &tiles, &sites, &counters, &site_out};
+    VkDescriptorBufferInfo infos[6];
+    VkWriteDescriptorSet w[kBindings]{};
+    for (uint32_t i = 0; i < kBindings; ++i) {
+      w[i].sType = VK_STRUCTURE_TYPE_WRITE_DESCRIPTOR_SET;
+      w[i].dstSet = set;
+      w[i].dstBinding = i;
+      w[i].descriptorCount = 1;
+      if (i < 2) {
+        w[i].descriptorType = VK_DESCRIPTOR_TYPE_STORAGE_IMAGE;
+        w[i].pImageInfo = &images[i];
+      } else {
+        infos[i - 2] = {bufs[i - 2]->buffer, 0, VK_WHOLE_SIZE};
+        w[i].descriptorType = VK_DESCRIPTOR_TYPE_STORAGE_BUFFER;
+        w[i].pBufferInfo = &infos[i - 2];
+      }
+    }
+    vkUpdateDescriptorSets(ctx.device(), kBindings, w, 0, nullptr);
+  }
+
+  Status upload_observed(const ObservedFrame& obs) {
+    const size_t n = obs.depth.data.size();
+    if (Status s = ensure(obs_depth, n * 4); !s) return s;
+    if (Status s = ensure(obs_hsv, n * 4); !s) return s;
+    std::memcpy(obs_depth.mapped, obs.depth.data.data(), n * 4);
+    auto* h = static_cast<uint32_t*>(obs_hsv.mapped);
+    for (size_t i = 0; i < n; ++i) {
+      const Rgba8 c = obs.has_color ? obs.hsv.data[i] : Rgba8{};
+      h[i] = uint32_t(c.r) | uint32_t(c.g) << 8 | uint32_t(c.b) << 16 | uint32_t(c.a) << 24;
+    }
+    ctx.flush(obs_depth);
+    ctx.flush(obs_hsv);
+    return {};
+  }
+};
+
+GpuScorer::~GpuScorer() = default;
+
+Result<std::unique_ptr<GpuScorer>> GpuScorer::create(const vk::Context& context, const RenderModelLibrary& models,
+                                                     const RenderParams& render, const EvidenceParams& evidence,
+                                                     const GpuRendererOptions& options) {
+  if (Status s = evidence.validate(); !s) return s.error();
+  auto r = GpuRenderer::create(context, models, render, options);
+  if (!r) return r.error();
+  std::unique_ptr<GpuScorer> out(new GpuScorer());
+  out->renderer_ = std::move(r).value();
+  out->impl_ = std::make_unique<Impl>(context);
+  out->impl_->params = evidence;
+  if (Status s = out->impl_->init(); !s) return s.error();
+  return out;
+}
+
+Result<std::vector<HypothesisEvidence>> GpuScorer::score(const ObservedFrame& observed,
+                                                         const std::vector<Hypothesis>& hyps) {
+  stats_ = {};
+  gpu::RendererState& st = renderer_->state();
+  Impl& im = *impl_;
+  const Camera& cam = observed.camera;
+  if (observed.depth.width != cam.width || observed.depth.height != cam.height)
+    return Error{"observed depth is " + std::to_string(observed.depth.width) + "x" +
+                 std::to_string(observed.depth.height) + " but the camera says " + std::to_string(cam.width) + "x" +
+                 std::to_string(cam.height)};
+  auto placed = st.plan(cam, hyps, false);
+  if (!placed) return placed.error();
+  if (Status s = st.ensure_atlas(std::max({st.options.atlas_size, cam.width, cam.height})); !s) return s.error();
+  if (Status s = im.upload_observed(observed); !s) return s.error();
+
+  std::vector<HypothesisEvidence> out(hyps.size());
+  for (size_t i = 0; i < hyps.size(); ++i) {
+    const RenderModel* m = st.library.find(hyps[i].model_id);
+    out[i].photometric = m && m->photometric && observed.has_color;
+    if (out[i].photometric) {
+      const int n = std::min<int>(static_cast<int>(m->sites.size()), im.params.max_sites);
+      out[i].sites.resize(n);
+      for (int k = 0; k < n; ++k) {
+        const SiteProjection p = project_site(cam, hyps[i].T_cam_model, m->sites[k]);
+        out[i].sites[k] = {k, SiteVisibility::OutsideFrame, 0.0f, p.u, p.v};
+      }
+    }
+  }
+
+  ScorePush push{cam.width,
+                 cam.height,
+                 im.params.depth_inlier_m,
+                 min_saturation8(im.params.min_saturation),
+                 im.params.ncc_window,
+                 im.params.site_depth_m,
+                 0,
+                 0,
+                 im.params.depth_inlier_per_m2};
+  for (auto& page : gpu::pack_pages(std::move(placed).value(), st.atlas_side)) {
+    auto gms = st.prepare_page(cam, hyps, page, false);
+    if (!gms) return gms.error();
+    // Tile table and the sites of the page's hypotheses.
+    std::vector<TileEntry> tiles(page.size());
+    std::vector<SiteEntry> sites;
+    std::vector<std::pair<int, int>> site_owner;  // (hypothesis, site)
+    for (size_t k = 0; k < page.size(); ++k) {
+      const gpu::Placement& t = page[k];
+      const bool photo = out[t.hyp].photometric;
+      tiles[k] = {{t.x, t.y, t.roi.u0, t.roi.v0}, {t.roi.width, t.roi.height, photo ? 1 : 0, 0}};
+      for (const SiteEvidence& se : out[t.hyp].sites) {
+        const SiteProjection p = project_site(cam, hyps[t.hyp].T_cam_model, t.model->sites[se.site]);
+        sites.push_back({{p.u, p.v, static_cast<int32_t>(k), p.in_front ? 1 : 0}, {p.z, 0, 0, 0}});
+        site_owner.emplace_back(t.hyp, se.site);
+      }
+    }
+    if (Status s = im.ensure(im.tiles, tiles.size() * sizeof(TileEntry)); !s) return s.error();
+    if (Status s = im.ensure(im.sites, sites.size() * sizeof(SiteEntry)); !s) return s.error();
+    if (Status s = im.ensure(im.counters, tiles.size() * kCountersPerTile * 4); !s) return s.error();
+    if (Status s = im.ensure(im.site_out, sites.size() * kWordsPerSite * 4); !s) return s.error();
+    std::memcpy(im.tiles.mapped, tiles.data(), tiles.size() * sizeof(TileEntry));
+    if (!sites.empty()) std::memcpy(im.sites.mapped, sites.data(), sites.size() * sizeof(SiteEntry));
+    im.ctx.flush(im.tiles);
+    im.ctx.flush(im.sites);
+    im.write_set(st);
+    push.n_tiles = static_cast<int32_t>(tiles.size());
+    push.n_sites = static_cast<int32_t>(sites.size());
+
+    Status s = im.ctx.submit_and_wait([&](VkCommandBuffer cb) {
+      st.record_raster(cb, page, *gms, static_cast<int>(page.size()), stats_, /*score_only=*/true);
+      // The render pass's outgoing dependency makes the attachments visible to compute reads.
+      vkCmdBindDescriptorSets(cb, VK_PIPELINE_BIND_POINT_COMPUTE, im.layout, 0, 1, &im.set, 0, nullptr);
+      vkCmdPushConstants(cb, im.layout, VK_SHADER_STAGE_COMPUTE_BIT, 0, sizeof(push), &push);
+      vkCmdBindPipeline(cb, VK_PIPELINE_BIND_POINT_COMPUTE, im.evidence_pipe);
+      vkCmdDispatch(cb, static_cast<uint32_t>(tiles.size()), 1, 1);
+      if (!sites.empty()) {
+        vkCmdBindPipeline(cb, VK_PIPELINE_BIND_POINT_COMPUTE, im.sites_pipe);
+        vkCmdDispatch(cb, static_cast<uint32_t>((sites.size() + 63) / 64), 1, 1);
+      }
+      VkMemoryBarrier mb{VK_STRUCTURE_TYPE_MEMORY_BARRIER};
+      mb.srcAccessMask = VK_ACCESS_SHADER_WRITE_BIT;
+      mb.dstAccessMask = VK_ACCESS_HOST_READ_BIT;
+      vkCmdPipelineBarrier(cb, VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT, VK_PIPELINE_STAGE_HOST_BIT, 0, 1, &mb, 0, nullptr,
+                           0, nullptr);
+    });
+    if (!s) return s.error();
+    im.ctx.invalidate(im.counters);
+    im.ctx.invalidate(im.site_out);
+
+    const auto* c = static_cast<const uint32_t*>(im.counters.mapped);
+    for (size_t k = 0; k < page.size(); ++k) {
+      HypothesisEvidence& e = out[page[k].hyp];
+      const uint32_t* t = c + k * kCountersPerTile;
+      e.rendered_px = t[0];
+      e.no_depth_px = t[1];
+      e.inlier_px = t[2];
+      e.occluded_px = t[3];
+      e.conflict_px = t[4];
+      e.hue_px = t[5];
+      e.gray_px = t[6];
+      e.hue_sum = t[7] / 128.0;
+      e.gray_sum = t[8] / 255.0;
+      e.score_sum = e.photometric ? e.hue_sum + e.gray_sum : static_cast<double>(e.inlier_px);
+    }
+    const auto* so = static_cast<const uint32_t*>(im.site_out.mapped);
+    for (size_t j = 0; j < site_owner.size(); ++j) {
+      const uint32_t* w = so + j * kWordsPerSite;
+      SiteEvidence& se = out[site_owner[j].first].sites[site_owner[j].second];
+      se.visibility = visibility_from(w[0]);
+      if (!se.visible()) continue;
+      const int64_t n = w[1], sa = w[2], sb = w[3], saa = w[4], sbb = w[5], sab = w[6];
+      const int64_t var_a = n * saa - sa * sa, var_b = n * sbb - sb * sb;
+      if (var_a < n * n || var_b < n * n) {
+        se.visibility = SiteVisibility::Flat;
+        continue;
+      }
+      se.ncc = static_cast<float>(static_cast<double>(n * sab - sa * sb) /
+                                  std::sqrt(static_cast<double>(var_a) * static_cast<double>(var_b)));
+    }
+  }
+  return out;
+}
+
+}  // namespace hvs

@@ -1,0 +1,37 @@
+#pragma once
+// Evidence on the GPU: each atlas page of hypothesis tiles is rendered and then scored in place by two
+// compute shaders (shaders/evidence.comp: per-pixel depth/hue counters, shaders/sites.comp: correlation
+// sites), all in one submission; only the per-hypothesis counters come back. Same definitions as the CPU
+// reference in render/evidence.hpp.
+#include <memory>
+#include <vector>
+
+#include "render/evidence.hpp"
+#include "render/gpu_renderer.hpp"
+
+namespace hvs {
+
+class GpuScorer {
+ public:
+  /// The context and the library must outlive the scorer.
+  static Result<std::unique_ptr<GpuScorer>> create(const vk::Context& context, const RenderModelLibrary& models,
+                                                   const RenderParams& render = {}, const EvidenceParams& evidence = {},
+                                                   const GpuRendererOptions& options = {});
+  ~GpuScorer();
+
+  /// Evidence of every hypothesis against `observed`, in request order (zeros for hypotheses out of view).
+  Result<std::vector<HypothesisEvidence>> score(const ObservedFrame& observed, const std::vector<Hypothesis>& hyps);
+
+  /// Rendering on the same device and atlas (e.g. for overlays).
+  GpuRenderer& renderer() { return *renderer_; }
+  const GpuRenderStats& last_stats() const { return stats_; }
+
+ private:
+  struct Impl;
+  GpuScorer() = default;
+  std::unique_ptr<GpuRenderer> renderer_;
+  std::unique_ptr<Impl> impl_;
+  GpuRenderStats stats_;
+};
+
+}  // namespace hvs

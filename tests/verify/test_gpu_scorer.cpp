@@ -1,0 +1,212 @@
+// GPU evidence (Vulkan raster + compute, render/gpu_scorer) against the plain C++ reference score_tile on
+// the same rendered tiles: integer counts equal and sums equal (they are exact integer sums by design),
+// on the real LM-O frame and on a synthetic multi-object scene.
+#include <gmock/gmock.h>
+#include <gtest/gtest.h>
+
+#include <random>
+
+#include "core/bop.hpp"
+#include "core/model_io.hpp"
+#include "render/cpu_renderer.hpp"
+#include "render/gpu_scorer.hpp"
+#include "tests/support/test_models.hpp"
+#include "verify/gpu_backend.hpp"
+#include "verify/sites.hpp"
+
+namespace hvs {
+namespace {
+
+const std::string kData = HVS_SHARED_DATA;
+
+Pose perturb(const Pose& p, std::mt19937& rng, double rot_deg, double shift_m) {
+  std::normal_distribution<double> n(0, 1);
+  Eigen::Vector3d axis(n(rng), n(rng), n(rng));
+  Pose out = p;
+  out.R = Eigen::AngleAxisd(rot_deg * M_PI / 180 * n(rng), axis.normalized()).toRotationMatrix() * p.R;
+  out.t += Eigen::Vector3d(n(rng), n(rng), n(rng)) * shift_m;
+  return out;
+}
+
+void expect_same(const HypothesisEvidence& g, const HypothesisEvidence& c, size_t i) {
+  SCOPED_TRACE("hypothesis " + std::to_string(i));
+  EXPECT_EQ(g.rendered_px, c.rendered_px);
+  EXPECT_EQ(g.no_depth_px, c.no_depth_px);
+  EXPECT_EQ(g.inlier_px, c.inlier_px);
+  EXPECT_EQ(g.occluded_px, c.occluded_px);
+  EXPECT_EQ(g.conflict_px, c.conflict_px);
+  EXPECT_EQ(g.hue_px, c.hue_px);
+  EXPECT_EQ(g.gray_px, c.gray_px);
+  EXPECT_NEAR(g.hue_sum, c.hue_sum, 1e-4 * std::max(1.0, c.hue_sum));
+  EXPECT_NEAR(g.gray_sum, c.gray_sum, 1e-4 * std::max(1.0, c.gray_sum));
+  EXPECT_NEAR(g.score_sum, c.score_sum, 1e-4 * std::max(1.0, c.score_sum));
+  EXPECT_EQ(g.photometric, c.photometric);
+  ASSERT_EQ(g.sites.size(), c.sites.size());
+  for (size_t k = 0; k < g.sites.size(); ++k) {
+    EXPECT_EQ(g.sites[k].visibility, c.sites[k].visibility) << "site " << k;
+    EXPECT_EQ(g.sites[k].u, c.sites[k].u);
+    EXPECT_EQ(g.sites[k].v, c.sites[k].v);
+    if (c.sites[k].visible()) {
+      EXPECT_NEAR(g.sites[k].ncc, c.sites[k].ncc, 1e-5) << "site " << k;
+    }
+  }
+}
+
+class GpuScorerTest : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    auto ctx = vk::Context::create();
+    ASSERT_TRUE(ctx.ok()) << ctx.message();
+    ctx_ = std::move(ctx).value();
+  }
+  void TearDown() override {
+    scorer_.reset();
+    if (!ctx_) return;
+    const auto msgs = ctx_->validation_messages();
+    EXPECT_TRUE(msgs.empty()) << msgs.size() << " validation message(s), first: " << msgs.front();
+  }
+
+  // GPU evidence and the CPU reference on the GPU's own tiles.
+  void compare(const ObservedFrame& obs, const std::vector<Hypothesis>& hyps) {
+    auto s = GpuScorer::create(*ctx_, lib_);
+    ASSERT_TRUE(s.ok()) << s.message();
+    scorer_ = std::move(s).value();
+    auto gpu = scorer_->score(obs, hyps);
+    ASSERT_TRUE(gpu.ok()) << gpu.message();
+    auto tiles = scorer_->renderer().render_tiles(obs.camera, hyps);
+    ASSERT_TRUE(tiles.ok()) << tiles.message();
+    long total_inliers = 0, sites_seen = 0;
+    for (size_t i = 0; i < hyps.size(); ++i) {
+      const RenderModel* m = lib_.find(hyps[i].model_id);
+      const HypothesisEvidence ref =
+          score_tile(obs, (*tiles)[i], hyps[i].T_cam_model, m->sites, m->photometric && obs.has_color, {});
+      expect_same((*gpu)[i], ref, i);
+      total_inliers += ref.inlier_px;
+      for (const auto& se : ref.sites) sites_seen += se.visible();
+    }
+    EXPECT_GT(total_inliers, 1000);  // the comparison covered real agreement, not only empty tiles
+    if (expect_sites_) {
+      EXPECT_GT(sites_seen, 0);
+    }
+  }
+
+  std::unique_ptr<vk::Context> ctx_;
+  RenderModelLibrary lib_;
+  std::unique_ptr<GpuScorer> scorer_;
+  bool expect_sites_ = false;
+};
+
+TEST_F(GpuScorerTest, EqualsTheCpuReferenceOnTheRealLmoFrame) {
+  auto ds = open_bop_dataset(kData + "/bop_lmo_sample");
+  ASSERT_TRUE(ds.ok()) << ds.message();
+  auto frame = load_bop_frame(*ds, 2, 3);
+  ASSERT_TRUE(frame.ok()) << frame.message();
+  auto gt = read_scene_gt(ds->scene_dir(2) + "/scene_gt.json");
+  ASSERT_TRUE(gt.ok()) << gt.message();
+  auto can = load_bop_model(*ds, 5);
+  ASSERT_TRUE(can.ok()) << can.message();
+  can->sites = select_sites(*can);
+  ASSERT_GE(can->sites.size(), 3u);
+  ASSERT_TRUE(lib_.add(*can).ok());
+  Pose gt_pose;
+  for (const auto& e : gt->at(3))
+    if (e.obj_id == 5) gt_pose = e.T_cam_model;
+  std::mt19937 rng(42);
+  std::vector<Hypothesis> hyps{{5, gt_pose, 1.0}};
+  for (int i = 0; i < 40; ++i) hyps.push_back({5, perturb(gt_pose, rng, 15, 0.02), 0.5});
+  auto obs = prepare_observed(*frame);
+  ASSERT_TRUE(obs.ok()) << obs.message();
+  expect_sites_ = true;
+  compare(*obs, hyps);
+}
+
+TEST_F(GpuScorerTest, EqualsTheCpuReferenceOnASyntheticScene) {
+  // Observed frame: three boxes rendered by the CPU reference; hypotheses: random poses around them,
+  // including a depth-only model.
+  Model a = test::make_box(1, 0.05, 0.04, 0.03, {220, 40, 40, 255});
+  Model b = test::make_box(2, 0.03, 0.06, 0.04, {40, 200, 60, 255});
+  Model c = test::make_box(3, 0.04, 0.04, 0.04, {255, 255, 255, 255});
+  c.colors.clear();  // no photometric attributes: judged on depth alone
+  c.has_base_color = false;
+  ASSERT_TRUE(lib_.add(a).ok() && lib_.add(b).ok() && lib_.add(c).ok());
+  const Camera cam{600, 600, 319.5, 239.5, 640, 480};
+  std::vector<Hypothesis> truth{{1, {Eigen::Matrix3d::Identity(), {-0.08, 0, 0.6}}, 1},
+                                {2, {Eigen::Matrix3d::Identity(), {0.05, 0.02, 0.7}}, 1},
+                                {3, {Eigen::Matrix3d::Identity(), {0.0, -0.06, 0.65}}, 1}};
+  CpuRenderer cpu(lib_);
+  auto full = cpu.render_full(cam, truth);
+  ASSERT_TRUE(full.ok()) << full.message();
+  Frame f;
+  f.camera = cam;
+  f.depth = full->depth;
+  f.color = ColorImage(cam.width, cam.height, Rgb8{90, 90, 90});
+  for (size_t i = 0; i < f.color.data.size(); ++i)
+    if (full->color.data[i].a) f.color.data[i] = {full->color.data[i].r, full->color.data[i].g, full->color.data[i].b};
+  for (size_t i = 0; i < f.depth.data.size(); ++i) {
+    if (f.depth.data[i] == 0) f.depth.data[i] = 0.9f;  // a wall behind
+    if (i % 97 == 0) f.depth.data[i] = 0;            // holes
+  }
+  auto obs = prepare_observed(f);
+  ASSERT_TRUE(obs.ok()) << obs.message();
+  std::mt19937 rng(7);
+  std::vector<Hypothesis> hyps = truth;
+  for (int i = 0; i < 30; ++i) {
+    Hypothesis h = truth[i % 3];
+    h.T_cam_model = perturb(h.T_cam_model, rng, 20, 0.03);
+    hyps.push_back(h);
+  }
+  compare(*obs, hyps);
+}
+
+TEST_F(GpuScorerTest, GpuBackendVerifiesLikeTheCpuBackend) {
+  auto ds = open_bop_dataset(kData + "/bop_lmo_sample");
+  ASSERT_TRUE(ds.ok());
+  auto frame = load_bop_frame(*ds, 2, 3);
+  ASSERT_TRUE(frame.ok());
+  auto gt = read_scene_gt(ds->scene_dir(2) + "/scene_gt.json");
+  ASSERT_TRUE(gt.ok());
+  auto can = load_bop_model(*ds, 5);
+  ASSERT_TRUE(can.ok());
+  ASSERT_TRUE(lib_.add(*can).ok());
+  Pose gt_pose;
+  for (const auto& e : gt->at(3))
+    if (e.obj_id == 5) gt_pose = e.T_cam_model;
+  std::mt19937 rng(3);
+  std::vector<Hypothesis> hyps{{5, gt_pose, 1.0}};
+  for (int i = 0; i < 10; ++i) hyps.push_back({5, perturb(gt_pose, rng, 25, 0.03), 0.5});
+  auto gpu = make_gpu_backend(*ctx_, lib_, {}, {});
+  ASSERT_TRUE(gpu.ok()) << gpu.message();
+  auto cpu = make_cpu_backend(lib_, {}, {});
+  auto rg = verify_hypotheses(**gpu, *frame, hyps, {});
+  auto rc = verify_hypotheses(*cpu, *frame, hyps, {});
+  ASSERT_TRUE(rg.ok()) << rg.message();
+  ASSERT_TRUE(rc.ok()) << rc.message();
+  ASSERT_EQ(rg->size(), rc->size());
+  int agree = 0, accepted = 0;
+  for (const auto& g : *rg)
+    for (const auto& c : *rc)
+      if (g.index == c.index) {
+        agree += g.verdict.accepted == c.verdict.accepted;
+        accepted += g.verdict.accepted;
+        // Rendering differs from the CPU reference only on silhouette pixels.
+        EXPECT_NEAR(g.verdict.inlier_fraction, c.verdict.inlier_fraction, 0.02) << "hypothesis " << g.index;
+      }
+  EXPECT_EQ(agree, static_cast<int>(hyps.size()));
+  EXPECT_GE(accepted, 1);
+  gpu->reset();
+}
+
+TEST_F(GpuScorerTest, RejectsAnObservedFrameOfTheWrongSize) {
+  ASSERT_TRUE(lib_.add(test::make_box(1, 0.05, 0.05, 0.05)).ok());
+  auto s = GpuScorer::create(*ctx_, lib_);
+  ASSERT_TRUE(s.ok()) << s.message();
+  ObservedFrame obs;
+  obs.camera = {600, 600, 319.5, 239.5, 640, 480};
+  obs.depth = DepthImage(320, 240);
+  auto r = (*s)->score(obs, {{1, {Eigen::Matrix3d::Identity(), {0, 0, 0.5}}, 1}});
+  ASSERT_FALSE(r.ok());
+  EXPECT_THAT(r.message(), ::testing::HasSubstr("320x240"));
+}
+
+}  // namespace
+}  // namespace hvs

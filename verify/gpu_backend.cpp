@@ -1,0 +1,28 @@
+#include "verify/gpu_backend.hpp"
+
+namespace hvs {
+namespace {
+
+class GpuBackend final : public EvidenceBackend {
+ public:
+  explicit GpuBackend(std::unique_ptr<GpuScorer> scorer) : scorer_(std::move(scorer)) {}
+  Result<std::vector<HypothesisEvidence>> score(const ObservedFrame& observed,
+                                                const std::vector<Hypothesis>& hyps) override {
+    return scorer_->score(observed, hyps);
+  }
+
+ private:
+  std::unique_ptr<GpuScorer> scorer_;
+};
+
+}  // namespace
+
+Result<std::unique_ptr<EvidenceBackend>> make_gpu_backend(const vk::Context& context, const RenderModelLibrary& models,
+                                                          const RenderParams& render, const EvidenceParams& evidence,
+                                                          const GpuRendererOptions& options) {
+  auto scorer = GpuScorer::create(context, models, render, evidence, options);
+  if (!scorer) return scorer.error();
+  return std::unique_ptr<EvidenceBackend>(std::make_unique<GpuBackend>(std::move(scorer).value()));
+}
+
+}  // namespace hvs

@@ -1,0 +1,108 @@
+#include "verify/verdict.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <string>
+#include <utility>
+
+namespace hvs {
+namespace {
+
+template <typename... Args>
+std::string fmt(const char* format, Args... args) {
+  char buf[160];
+  std::snprintf(buf, sizeof buf, format, args...);
+  return buf;
+}
+
+bool in_unit(double x) { return x >= 0 && x <= 1; }
+
+}  // namespace
+
+Status VerifyParams::validate() const {
+  if (Status s = evidence.validate(); !s) {
+    std::string m = s.message();  // "EvidenceParams: field ..." -> "VerifyParams: evidence.field ..."
+    const std::string prefix = "EvidenceParams: ";
+    if (m.rfind(prefix, 0) == 0) m = m.substr(prefix.size());
+    return Error{"VerifyParams: evidence." + m};
+  }
+  auto bad = [](const std::string& what) { return Status(Error{"VerifyParams: " + what}); };
+  if (!in_unit(min_visible_fraction))
+    return bad("min_visible_fraction must be in [0, 1] (got " + std::to_string(min_visible_fraction) + ")");
+  if (!in_unit(min_inlier_fraction))
+    return bad("min_inlier_fraction must be in [0, 1] (got " + std::to_string(min_inlier_fraction) + ")");
+  if (!in_unit(max_conflict_fraction))
+    return bad("max_conflict_fraction must be in [0, 1] (got " + std::to_string(max_conflict_fraction) + ")");
+  if (!in_unit(min_hue_consistency))
+    return bad("min_hue_consistency must be in [0, 1] (got " + std::to_string(min_hue_consistency) + ")");
+  if (!(min_site_ncc >= -1 && min_site_ncc <= 1))
+    return bad("min_site_ncc must be in [-1, 1] (got " + std::to_string(min_site_ncc) + ")");
+  return {};
+}
+
+const char* reason_name(RejectReason r) {
+  switch (r) {
+    case RejectReason::None: return "accepted";
+    case RejectReason::NotVisible: return "not_visible";
+    case RejectReason::TooFewInliers: return "too_few_inliers";
+    case RejectReason::TooManyConflicts: return "too_many_conflicts";
+    case RejectReason::HueMismatch: return "hue_mismatch";
+    case RejectReason::SiteBelowThreshold: return "site_below_threshold";
+  }
+  return "unknown";
+}
+
+Verdict judge(const HypothesisEvidence& e, const VerifyParams& p) {
+  Verdict v;
+  const uint32_t measured = e.measured_px(), visible = e.visible_px();
+  if (visible > 0) v.inlier_fraction = static_cast<double>(e.inlier_px) / visible;
+  if (measured > 0) {
+    v.conflict_fraction = static_cast<double>(e.conflict_px) / measured;
+    v.score = std::clamp(e.score_sum / measured, 0.0, 1.0);
+  }
+  if (e.photometric && e.hue_px >= p.min_hue_px && e.hue_px > 0) v.hue_consistency = e.hue_sum / e.hue_px;
+  for (const SiteEvidence& s : e.sites) {
+    if (!s.visible()) continue;
+    ++v.sites_visible;
+    v.min_site_ncc = std::min(v.min_site_ncc, static_cast<double>(s.ncc));
+  }
+  auto reject = [&](RejectReason r, std::string detail) {
+    v.accepted = false;
+    v.reason = r;
+    v.detail = std::move(detail);
+    return v;
+  };
+
+  // 1. Enough of the hypothesis must be seen with depth to say anything about it.
+  const double measured_fraction = e.rendered_px ? static_cast<double>(measured) / e.rendered_px : 0.0;
+  if (measured < p.min_visible_px || measured_fraction < p.min_visible_fraction) {
+    v.score = 0;
+    return reject(RejectReason::NotVisible,
+                  fmt("measured %u of %u rendered px (%.3f); need >= %u px and >= %.3f", measured, e.rendered_px,
+                      measured_fraction, p.min_visible_px, p.min_visible_fraction));
+  }
+  // 2. Source-score f_D, negative side: the hypothesis would hide surfaces that are visibly there.
+  if (v.conflict_fraction > p.max_conflict_fraction)
+    return reject(RejectReason::TooManyConflicts,
+                  fmt("conflicts %.3f > %.3f", v.conflict_fraction, p.max_conflict_fraction));
+  // 3. Source-score f_D: the share of the unhidden area that the depth confirms (holes count against it).
+  if (v.inlier_fraction < p.min_inlier_fraction)
+    return reject(RejectReason::TooFewInliers, fmt("inliers %.3f < %.3f", v.inlier_fraction, p.min_inlier_fraction));
+  // 4. Source-score f_C: mean hue agreement where both sides are saturated enough to have a hue.
+  if (v.hue_consistency >= 0 && v.hue_consistency < p.min_hue_consistency)
+    return reject(RejectReason::HueMismatch,
+                  fmt("hue consistency %.3f < %.3f", v.hue_consistency, p.min_hue_consistency));
+  // 5. Correlation sites: every visible site must correlate highly.
+  if (v.sites_visible > 0 && v.min_site_ncc < p.min_site_ncc)
+    return reject(RejectReason::SiteBelowThreshold, fmt("site ncc %.3f < %.3f", v.min_site_ncc, p.min_site_ncc));
+
+  v.accepted = true;
+  v.reason = RejectReason::None;
+  v.detail = fmt("inliers %.3f, conflicts %.3f", v.inlier_fraction, v.conflict_fraction);
+  if (v.hue_consistency >= 0) v.detail += fmt(", hue %.3f", v.hue_consistency);
+  if (v.sites_visible > 0) v.detail += fmt(", min site ncc %.3f over %d sites", v.min_site_ncc, v.sites_visible);
+  return v;
+}
+
+}  // namespace hvs

@@ -1,0 +1,75 @@
+#include "verify/verifier.hpp"
+
+#include <algorithm>
+#include <string>
+
+#include "render/cpu_renderer.hpp"
+#include "render/evidence.hpp"
+#include "render/observed.hpp"
+
+namespace hvs {
+namespace {
+
+/// CpuRenderer tiles, scored one by one with the reference score_tile.
+class CpuBackend final : public EvidenceBackend {
+ public:
+  CpuBackend(const RenderModelLibrary& models, const RenderParams& render, const EvidenceParams& evidence)
+      : models_(models), renderer_(models, render), evidence_(evidence) {}
+
+  Result<std::vector<HypothesisEvidence>> score(const ObservedFrame& observed,
+                                                const std::vector<Hypothesis>& hyps) override {
+    if (Status s = evidence_.validate(); !s) return s.error();
+    auto tiles = renderer_.render_tiles(observed.camera, hyps);
+    if (!tiles) return tiles.error();
+    std::vector<HypothesisEvidence> out;
+    out.reserve(hyps.size());
+    for (size_t i = 0; i < hyps.size(); ++i) {
+      const RenderModel* m = models_.find(hyps[i].model_id);
+      if (!m) return Error{"hypothesis " + std::to_string(i) + ": unknown model id " + std::to_string(hyps[i].model_id)};
+      out.push_back(score_tile(observed, (*tiles)[i], hyps[i].T_cam_model, m->sites, m->photometric, evidence_));
+    }
+    return out;
+  }
+
+ private:
+  const RenderModelLibrary& models_;
+  CpuRenderer renderer_;
+  EvidenceParams evidence_;
+};
+
+}  // namespace
+
+std::unique_ptr<EvidenceBackend> make_cpu_backend(const RenderModelLibrary& models, const RenderParams& render,
+                                                  const EvidenceParams& evidence) {
+  return std::make_unique<CpuBackend>(models, render, evidence);
+}
+
+Result<std::vector<HypothesisResult>> verify_hypotheses(EvidenceBackend& backend, const Frame& frame,
+                                                        const std::vector<Hypothesis>& hyps,
+                                                        const VerifyParams& params) {
+  if (Status s = params.validate(); !s) return s.error();
+  auto observed = prepare_observed(frame);  // the frame's colour is converted once for all hypotheses
+  if (!observed) return observed.error();
+  auto evidence = backend.score(*observed, hyps);
+  if (!evidence) return evidence.error();
+  if (evidence->size() != hyps.size())
+    return Error{"evidence backend returned " + std::to_string(evidence->size()) + " results for " +
+                 std::to_string(hyps.size()) + " hypotheses"};
+
+  std::vector<HypothesisResult> results(hyps.size());
+  for (size_t i = 0; i < hyps.size(); ++i) {
+    HypothesisResult& r = results[i];
+    r.index = static_cast<int>(i);
+    r.hypothesis = hyps[i];
+    r.evidence = std::move((*evidence)[i]);
+    r.verdict = judge(r.evidence, params);
+  }
+  // Accepted first, then by descending score; ties keep request order.
+  std::stable_sort(results.begin(), results.end(), [](const HypothesisResult& a, const HypothesisResult& b) {
+    if (a.verdict.accepted != b.verdict.accepted) return a.verdict.accepted;
+    return a.verdict.score > b.verdict.score;
+  });
+  return results;
+}
+
+}  // namespace hvs
