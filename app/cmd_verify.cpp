@@ -196,7 +196,11 @@ int run_verify(const VerifyCommandArgs& args) {
       }
     }
 
-  const VerifyParams params;
+  const VerifyParams params = [&] {
+    VerifyParams p;
+    p.pixel_stride = args.pixel_stride;
+    return p;
+  }();
   report.params = params;
   auto engine = make_engine(args, library, params);
   if (!engine) return problem({"", 0, -1, -1, engine.message()}), finish(0);

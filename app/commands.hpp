@@ -26,6 +26,7 @@ struct VerifyCommandArgs {
   int im_id = -1;          ///< only this im_id; -1 = all
   std::string backend = "gpu";  ///< gpu (Vulkan) | cpu (reference)
   std::string device;      ///< Vulkan device name substring
+  int pixel_stride = 1;    ///< VerifyParams::pixel_stride: score every n-th pixel
   bool progress = true;
 };
 

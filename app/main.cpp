@@ -30,6 +30,8 @@ int main(int argc, char** argv) {
   v->add_option("--im-id", verify.im_id, "only this im_id")->check(CLI::NonNegativeNumber);
   v->add_option("--backend", verify.backend, "gpu (Vulkan) or cpu (reference)")->check(CLI::IsMember({"gpu", "cpu"}));
   v->add_option("--device", verify.device, "Vulkan device name (substring); default $HVS_VK_DEVICE or the best");
+  v->add_option("--pixel-stride", verify.pixel_stride, "score every n-th pixel in u and v (n^2 less work; default 1)")
+      ->check(CLI::Range(1, 8));
   v->add_flag("--no-progress", no_progress, "no progress output");
 
   hvs::app::SynthCommandArgs synth;

@@ -50,7 +50,8 @@ json params_json(const VerifyParams& p) {
           {"max_conflict_fraction", p.max_conflict_fraction},
           {"min_hue_px", p.min_hue_px},
           {"min_hue_consistency", p.min_hue_consistency},
-          {"min_site_ncc", p.min_site_ncc}};
+          {"min_site_ncc", p.min_site_ncc},
+          {"pixel_stride", p.pixel_stride}};
 }
 
 json hypothesis_json(const HypothesisRecord& h) {

@@ -68,7 +68,7 @@ SiteEvidence score_site(const ObservedFrame& obs, const TileRender& tile, const 
     return e;
   }
   // Normalized cross-correlation of rendered and observed intensity over the window (integer box sums).
-  const int r = params.ncc_window / 2;
+  const int r = ncc_window_samples(params, obs.stride) / 2;
   int64_t n = 0, sa = 0, sb = 0, saa = 0, sbb = 0, sab = 0;
   for (int v = std::max(0, p.v - r); v <= std::min(H - 1, p.v + r); ++v)
     for (int u = std::max(0, p.u - r); u <= std::min(W - 1, p.u + r); ++u) {

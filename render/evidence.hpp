@@ -63,6 +63,14 @@ struct EvidenceParams {
   Status validate() const;  ///< checks ranges; the message names the field
 };
 
+/// Side of the NCC window in samples on a grid of pixel stride s: ncc_window / s rounded down to an odd number,
+/// at least 3, so that the window keeps about the same footprint in the frame (15 px: 15, 7, 5, 3 at s = 1..4).
+inline int ncc_window_samples(const EvidenceParams& p, int stride) {
+  int w = p.ncc_window / (stride < 1 ? 1 : stride);
+  if (w % 2 == 0) --w;
+  return w < 3 ? 3 : w;
+}
+
 /// th(z) of the definition above, in the exact float order the GPU uses.
 inline float depth_tolerance(const EvidenceParams& p, float z) {
   const float quadratic = (p.depth_inlier_per_m2 * z) * z;

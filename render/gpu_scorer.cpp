@@ -222,7 +222,7 @@ Result<std::vector<HypothesisEvidence>> GpuScorer::score(const ObservedFrame& ob
                  cam.height,
                  im.params.depth_inlier_m,
                  min_saturation8(im.params.min_saturation),
-                 im.params.ncc_window,
+                 ncc_window_samples(im.params, observed.stride),
                  im.params.site_depth_m,
                  0,
                  0,

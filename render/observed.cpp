@@ -4,15 +4,32 @@
 
 namespace hvs {
 
-Result<ObservedFrame> prepare_observed(const Frame& frame) {
+Result<ObservedFrame> prepare_observed(const Frame& frame, int stride) {
   if (Status s = frame.validate(); !s) return s.error();
+  if (stride < 1 || stride > kMaxPixelStride)
+    return Error{"pixel stride must be in [1, " + std::to_string(kMaxPixelStride) + "], got " + std::to_string(stride)};
   ObservedFrame out;
-  out.camera = frame.camera;
-  out.depth = frame.depth;
-  out.hsv = Image<Rgba8>(frame.camera.width, frame.camera.height, Rgba8{});
+  out.stride = stride;
   out.has_color = !frame.color.empty();
-  if (out.has_color)
-    for (size_t i = 0; i < frame.color.data.size(); ++i) out.hsv.data[i] = hsv8(frame.color.data[i]);
+  const Camera& c = frame.camera;
+  if (stride == 1) {
+    out.camera = c;
+    out.depth = frame.depth;
+    out.hsv = Image<Rgba8>(c.width, c.height, Rgba8{});
+    if (out.has_color)
+      for (size_t i = 0; i < frame.color.data.size(); ++i) out.hsv.data[i] = hsv8(frame.color.data[i]);
+    return out;
+  }
+  const double s = stride;
+  out.camera = {c.fx / s, c.fy / s, c.cx / s, c.cy / s, (c.width + stride - 1) / stride,
+                (c.height + stride - 1) / stride};
+  out.depth = DepthImage(out.camera.width, out.camera.height);
+  out.hsv = Image<Rgba8>(out.camera.width, out.camera.height, Rgba8{});
+  for (int v = 0; v < out.camera.height; ++v)
+    for (int u = 0; u < out.camera.width; ++u) {
+      out.depth.at(u, v) = frame.depth.at(u * stride, v * stride);
+      if (out.has_color) out.hsv.at(u, v) = hsv8(frame.color.at(u * stride, v * stride));
+    }
   return out;
 }
 

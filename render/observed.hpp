@@ -6,13 +6,18 @@
 namespace hvs {
 
 struct ObservedFrame {
-  Camera camera;
+  Camera camera;      ///< of the sampled grid: the frame's camera with fx, fy, cx, cy, size divided by `stride`
+  int stride = 1;     ///< pixel (u, v) here is frame pixel (stride u, stride v)
   DepthImage depth;   ///< metres, 0 = not measured
   Image<Rgba8> hsv;   ///< hsv8() of the colour image; alpha 255 where colour exists, all 0 for range-only frames
   bool has_color = false;
 };
 
-/// Validates the frame (Frame::validate) and converts its colour once.
-Result<ObservedFrame> prepare_observed(const Frame& frame);
+/// Validates the frame (Frame::validate) and converts its colour once. With `stride` s > 1 only every s-th
+/// pixel in u and v is kept (s^2 fewer pixels to render and compare): sampled pixel (u, v) is frame pixel
+/// (s u, s v) exactly, because the camera becomes (fx/s, fy/s, cx/s, cy/s) with ceil(W/s) x ceil(H/s) pixels.
+Result<ObservedFrame> prepare_observed(const Frame& frame, int stride = 1);
+
+inline constexpr int kMaxPixelStride = 8;  ///< largest accepted stride
 
 }  // namespace hvs

@@ -28,6 +28,9 @@ Status VerifyParams::validate() const {
     return Error{"VerifyParams: evidence." + m};
   }
   auto bad = [](const std::string& what) { return Status(Error{"VerifyParams: " + what}); };
+  if (pixel_stride < 1 || pixel_stride > kMaxPixelStride)
+    return bad("pixel_stride must be in [1, " + std::to_string(kMaxPixelStride) + "] (got " +
+               std::to_string(pixel_stride) + ")");
   if (!in_unit(min_visible_fraction))
     return bad("min_visible_fraction must be in [0, 1] (got " + std::to_string(min_visible_fraction) + ")");
   if (!in_unit(min_inlier_fraction))

@@ -34,6 +34,10 @@ struct VerifyParams {
   double min_hue_consistency = 0.6;
   /// any visible site below this -> SiteBelowThreshold. Label box: true pose >= 0.86, turned label min <= -0.39.
   double min_site_ncc = 0.5;
+  /// Score every s-th pixel in u and v (render/observed.hpp): s^2 fewer pixels to render and compare. Pixel
+  /// counts (min_visible_px, min_hue_px) stay in frame pixels; fractions are unchanged; NCC windows keep their footprint
+  /// (ncc_window_samples in render/evidence.hpp). 1 = every pixel (bench/README.md has the speed of 2 and 3).
+  int pixel_stride = 1;
 
   /// Checks ranges; the message names the field.
   Status validate() const;

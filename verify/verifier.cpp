@@ -48,7 +48,8 @@ Result<std::vector<HypothesisResult>> verify_hypotheses(EvidenceBackend& backend
                                                         const std::vector<Hypothesis>& hyps,
                                                         const VerifyParams& params) {
   if (Status s = params.validate(); !s) return s.error();
-  auto observed = prepare_observed(frame);  // the frame's colour is converted once for all hypotheses
+  // The frame's colour is converted once for all hypotheses (on the sampled grid when pixel_stride > 1).
+  auto observed = prepare_observed(frame, params.pixel_stride);
   if (!observed) return observed.error();
   auto evidence = backend.score(*observed, hyps);
   if (!evidence) return evidence.error();
@@ -56,13 +57,22 @@ Result<std::vector<HypothesisResult>> verify_hypotheses(EvidenceBackend& backend
     return Error{"evidence backend returned " + std::to_string(evidence->size()) + " results for " +
                  std::to_string(hyps.size()) + " hypotheses"};
 
+  // Pixel-count thresholds are in frame pixels: on a grid of stride s each sample stands for s^2 of them.
+  VerifyParams judged = params;
+  const uint32_t area = static_cast<uint32_t>(params.pixel_stride * params.pixel_stride);
+  judged.min_visible_px = (params.min_visible_px + area - 1) / area;
+  judged.min_hue_px = (params.min_hue_px + area - 1) / area;
   std::vector<HypothesisResult> results(hyps.size());
   for (size_t i = 0; i < hyps.size(); ++i) {
     HypothesisResult& r = results[i];
     r.index = static_cast<int>(i);
     r.hypothesis = hyps[i];
     r.evidence = std::move((*evidence)[i]);
-    r.verdict = judge(r.evidence, params);
+    r.verdict = judge(r.evidence, judged);
+    for (SiteEvidence& se : r.evidence.sites) {  // report sites in frame pixels
+      se.u *= params.pixel_stride;
+      se.v *= params.pixel_stride;
+    }
   }
   // Accepted first, then by descending score; ties keep request order.
   std::stable_sort(results.begin(), results.end(), [](const HypothesisResult& a, const HypothesisResult& b) {

@@ -8,6 +8,7 @@
 
 #include "core/bop.hpp"
 #include "core/model_io.hpp"
+#include "render/hsv.hpp"
 #include "render/cpu_renderer.hpp"
 #include "render/gpu_scorer.hpp"
 #include "tests/support/test_models.hpp"
@@ -120,6 +121,29 @@ TEST_F(GpuScorerTest, EqualsTheCpuReferenceOnTheRealLmoFrame) {
   compare(*obs, hyps);
 }
 
+TEST_F(GpuScorerTest, EqualsTheCpuReferenceOnASampledGrid) {
+  auto ds = open_bop_dataset(kData + "/bop_lmo_sample");
+  ASSERT_TRUE(ds.ok()) << ds.message();
+  auto frame = load_bop_frame(*ds, 2, 3);
+  ASSERT_TRUE(frame.ok()) << frame.message();
+  auto gt = read_scene_gt(ds->scene_dir(2) + "/scene_gt.json");
+  ASSERT_TRUE(gt.ok()) << gt.message();
+  auto can = load_bop_model(*ds, 5);
+  ASSERT_TRUE(can.ok()) << can.message();
+  can->sites = select_sites(*can);
+  ASSERT_TRUE(lib_.add(*can).ok());
+  Pose gt_pose;
+  for (const auto& e : gt->at(3))
+    if (e.obj_id == 5) gt_pose = e.T_cam_model;
+  std::mt19937 rng(5);
+  std::vector<Hypothesis> hyps{{5, gt_pose, 1.0}};
+  for (int i = 0; i < 20; ++i) hyps.push_back({5, perturb(gt_pose, rng, 15, 0.02), 0.5});
+  auto obs = prepare_observed(*frame, 2);
+  ASSERT_TRUE(obs.ok()) << obs.message();
+  ASSERT_EQ(obs->camera.width, 320);
+  compare(*obs, hyps);
+}
+
 TEST_F(GpuScorerTest, EqualsTheCpuReferenceOnASyntheticScene) {
   // Observed frame: three boxes rendered by the CPU reference; hypotheses: random poses around them,
   // including a depth-only model.
@@ -194,6 +218,89 @@ TEST_F(GpuScorerTest, GpuBackendVerifiesLikeTheCpuBackend) {
   EXPECT_EQ(agree, static_cast<int>(hyps.size()));
   EXPECT_GE(accepted, 1);
   gpu->reset();
+}
+
+// Scoring every second pixel keeps the verdicts of the real LM-O cases: the ground truth accepted, the can
+// turned by 20 degrees or shifted by 2 cm rejected, on both backends.
+TEST_F(GpuScorerTest, PixelStrideTwoKeepsTheLmoVerdicts) {
+  auto ds = open_bop_dataset(kData + "/bop_lmo_sample");
+  ASSERT_TRUE(ds.ok());
+  auto frame = load_bop_frame(*ds, 2, 3);
+  ASSERT_TRUE(frame.ok());
+  auto gt = read_scene_gt(ds->scene_dir(2) + "/scene_gt.json");
+  ASSERT_TRUE(gt.ok());
+  auto can = load_bop_model(*ds, 5);
+  ASSERT_TRUE(can.ok());
+  ASSERT_TRUE(lib_.add(*can).ok());
+  Pose gt_pose;
+  for (const auto& e : gt->at(3))
+    if (e.obj_id == 5) gt_pose = e.T_cam_model;
+  const Eigen::Vector3d c = gt_pose * can->obb.center;
+  std::vector<Hypothesis> hyps{{5, gt_pose, 1.0}};
+  for (int a = 0; a < 3; ++a) {
+    const Eigen::Vector3d axis = Eigen::Vector3d::Unit(a);
+    Pose p = gt_pose;  // turned about the object's centre
+    const Eigen::Matrix3d R = Eigen::AngleAxisd(20 * M_PI / 180, axis).toRotationMatrix();
+    p.R = R * gt_pose.R;
+    p.t = R * (gt_pose.t - c) + c;
+    hyps.push_back({5, p, 0.5});
+  }
+  for (const Eigen::Vector3d& d : {Eigen::Vector3d(0.02, 0, 0), Eigen::Vector3d(0, 0.02, 0)}) {
+    Pose p = gt_pose;
+    p.t += d;
+    hyps.push_back({5, p, 0.5});
+  }
+  VerifyParams strided;
+  strided.pixel_stride = 2;
+  auto gpu = make_gpu_backend(*ctx_, lib_, {}, strided.evidence);
+  ASSERT_TRUE(gpu.ok()) << gpu.message();
+  auto cpu = make_cpu_backend(lib_, {}, strided.evidence);
+  for (EvidenceBackend* b : {gpu->get(), cpu.get()}) {
+    auto full = verify_hypotheses(*b, *frame, hyps, VerifyParams{});
+    auto half = verify_hypotheses(*b, *frame, hyps, strided);
+    ASSERT_TRUE(full.ok()) << full.message();
+    ASSERT_TRUE(half.ok()) << half.message();
+    for (const auto& r : *half) {
+      EXPECT_EQ(r.verdict.accepted, r.index == 0) << "hypothesis " << r.index << ": " << r.verdict.detail;
+      for (const auto& f : *full)
+        if (f.index == r.index) {
+          EXPECT_EQ(f.verdict.accepted, r.verdict.accepted);
+          EXPECT_NEAR(f.verdict.conflict_fraction, r.verdict.conflict_fraction, 0.03) << "hypothesis " << r.index;
+          // About a quarter of the pixels are scored.
+          EXPECT_NEAR(static_cast<double>(r.evidence.rendered_px) / f.evidence.rendered_px, 0.25, 0.03);
+        }
+    }
+  }
+  gpu->reset();
+}
+
+TEST(ObservedFrame, SampledPixelIsTheFramePixelAtStrideTimesItsIndex) {
+  Frame f;
+  f.camera = {500, 510, 301.3, 222.7, 101, 77};
+  f.depth = DepthImage(101, 77);
+  f.color = ColorImage(101, 77);
+  for (int v = 0; v < 77; ++v)
+    for (int u = 0; u < 101; ++u) {
+      f.depth.at(u, v) = 0.5f + 0.001f * u + 0.0001f * v;
+      f.color.at(u, v) = {static_cast<uint8_t>(u), static_cast<uint8_t>(v), 200};
+    }
+  auto o = prepare_observed(f, 3);
+  ASSERT_TRUE(o.ok()) << o.message();
+  EXPECT_EQ(o->camera.width, 34);
+  EXPECT_EQ(o->camera.height, 26);
+  for (int v = 0; v < 26; ++v)
+    for (int u = 0; u < 34; ++u) {
+      EXPECT_EQ(o->depth.at(u, v), f.depth.at(3 * u, 3 * v));
+      EXPECT_EQ(o->hsv.at(u, v), hsv8(f.color.at(3 * u, 3 * v)));
+    }
+  // A point projecting to frame pixel (3u, 3v) projects to (u, v) on the sampled grid.
+  const Eigen::Vector3d p((30 - f.camera.cx) / f.camera.fx, (60 - f.camera.cy) / f.camera.fy, 1.0);
+  EXPECT_NEAR(o->camera.fx * p.x() + o->camera.cx, 10.0, 1e-9);
+  EXPECT_NEAR(o->camera.fy * p.y() + o->camera.cy, 20.0, 1e-9);
+  EXPECT_FALSE(prepare_observed(f, 0).ok());
+  auto bad = prepare_observed(f, 9);
+  ASSERT_FALSE(bad.ok());
+  EXPECT_THAT(bad.message(), ::testing::HasSubstr("stride"));
 }
 
 TEST_F(GpuScorerTest, RejectsAnObservedFrameOfTheWrongSize) {
