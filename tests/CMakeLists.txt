@@ -6,6 +6,7 @@ function(hvs_add_test name)
   cmake_parse_arguments(T "" "" "SOURCES;LIBS" ${ARGN})
   add_executable(${name} ${T_SOURCES})
   target_link_libraries(${name} PRIVATE ${T_LIBS} hvs::warnings GTest::gtest GTest::gtest_main Threads::Threads)
+  target_include_directories(${name} PRIVATE ${PROJECT_SOURCE_DIR})
   target_compile_definitions(${name} PRIVATE
     HVS_SHARED_DATA="${HVS_SHARED_DATA}" HVS_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
     HVS_BINARY_DIR="${PROJECT_BINARY_DIR}")

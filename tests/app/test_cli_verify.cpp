@@ -18,36 +18,20 @@
 
 #include "core/bop.hpp"
 
+#include "tests/support/cli.hpp"
+
 namespace fs = std::filesystem;
+using namespace hvs;
 using ::testing::HasSubstr;
 using nlohmann::json;
 
 namespace {
 
-struct CliRun {
-  int code = -1;
-  std::string output;  // stdout + stderr
-};
+using test::CliRun;
 
-CliRun run(const std::string& args) {
-  CliRun r;
-  const std::string cmd = std::string(HVS_CLI) + " " + args + " 2>&1";
-  FILE* p = popen(cmd.c_str(), "r");
-  if (!p) return r;
-  std::array<char, 4096> buf;
-  size_t n;
-  while ((n = fread(buf.data(), 1, buf.size(), p)) > 0) r.output.append(buf.data(), n);
-  const int status = pclose(p);
-  r.code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
-  return r;
-}
+CliRun run(const std::string& args) { return test::run_cli(args); }
 
-fs::path temp_dir(const std::string& name) {
-  const fs::path d = fs::temp_directory_path() / ("hvs_test_verify_" + name + "_" + std::to_string(getpid()));
-  fs::remove_all(d);
-  fs::create_directories(d);
-  return d;
-}
+fs::path temp_dir(const std::string& name) { return test::temp_dir("verify_" + name); }
 
 json read_json(const fs::path& p) {
   std::ifstream in(p);

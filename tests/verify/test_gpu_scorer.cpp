@@ -11,6 +11,7 @@
 #include "render/hsv.hpp"
 #include "render/cpu_renderer.hpp"
 #include "render/gpu_scorer.hpp"
+#include "tests/support/lmo.hpp"
 #include "tests/support/test_models.hpp"
 #include "verify/gpu_backend.hpp"
 #include "verify/sites.hpp"
@@ -18,7 +19,6 @@
 namespace hvs {
 namespace {
 
-const std::string kData = HVS_SHARED_DATA;
 
 Pose perturb(const Pose& p, std::mt19937& rng, double rot_deg, double shift_m) {
   std::normal_distribution<double> n(0, 1);
@@ -98,20 +98,14 @@ class GpuScorerTest : public ::testing::Test {
 };
 
 TEST_F(GpuScorerTest, EqualsTheCpuReferenceOnTheRealLmoFrame) {
-  auto ds = open_bop_dataset(kData + "/bop_lmo_sample");
-  ASSERT_TRUE(ds.ok()) << ds.message();
-  auto frame = load_bop_frame(*ds, 2, 3);
-  ASSERT_TRUE(frame.ok()) << frame.message();
-  auto gt = read_scene_gt(ds->scene_dir(2) + "/scene_gt.json");
-  ASSERT_TRUE(gt.ok()) << gt.message();
-  auto can = load_bop_model(*ds, 5);
-  ASSERT_TRUE(can.ok()) << can.message();
+  auto lmo = test::load_lmo_can();
+  ASSERT_TRUE(lmo.ok()) << lmo.message();
+  Model* can = &lmo->can;
+  const Frame* frame = &lmo->frame;
   can->sites = select_sites(*can);
   ASSERT_GE(can->sites.size(), 3u);
   ASSERT_TRUE(lib_.add(*can).ok());
-  Pose gt_pose;
-  for (const auto& e : gt->at(3))
-    if (e.obj_id == 5) gt_pose = e.T_cam_model;
+  const Pose gt_pose = lmo->gt;
   std::mt19937 rng(42);
   std::vector<Hypothesis> hyps{{5, gt_pose, 1.0}};
   for (int i = 0; i < 40; ++i) hyps.push_back({5, perturb(gt_pose, rng, 15, 0.02), 0.5});
@@ -122,19 +116,13 @@ TEST_F(GpuScorerTest, EqualsTheCpuReferenceOnTheRealLmoFrame) {
 }
 
 TEST_F(GpuScorerTest, EqualsTheCpuReferenceOnASampledGrid) {
-  auto ds = open_bop_dataset(kData + "/bop_lmo_sample");
-  ASSERT_TRUE(ds.ok()) << ds.message();
-  auto frame = load_bop_frame(*ds, 2, 3);
-  ASSERT_TRUE(frame.ok()) << frame.message();
-  auto gt = read_scene_gt(ds->scene_dir(2) + "/scene_gt.json");
-  ASSERT_TRUE(gt.ok()) << gt.message();
-  auto can = load_bop_model(*ds, 5);
-  ASSERT_TRUE(can.ok()) << can.message();
+  auto lmo = test::load_lmo_can();
+  ASSERT_TRUE(lmo.ok()) << lmo.message();
+  Model* can = &lmo->can;
+  const Frame* frame = &lmo->frame;
   can->sites = select_sites(*can);
   ASSERT_TRUE(lib_.add(*can).ok());
-  Pose gt_pose;
-  for (const auto& e : gt->at(3))
-    if (e.obj_id == 5) gt_pose = e.T_cam_model;
+  const Pose gt_pose = lmo->gt;
   std::mt19937 rng(5);
   std::vector<Hypothesis> hyps{{5, gt_pose, 1.0}};
   for (int i = 0; i < 20; ++i) hyps.push_back({5, perturb(gt_pose, rng, 15, 0.02), 0.5});
@@ -183,18 +171,12 @@ TEST_F(GpuScorerTest, EqualsTheCpuReferenceOnASyntheticScene) {
 }
 
 TEST_F(GpuScorerTest, GpuBackendVerifiesLikeTheCpuBackend) {
-  auto ds = open_bop_dataset(kData + "/bop_lmo_sample");
-  ASSERT_TRUE(ds.ok());
-  auto frame = load_bop_frame(*ds, 2, 3);
-  ASSERT_TRUE(frame.ok());
-  auto gt = read_scene_gt(ds->scene_dir(2) + "/scene_gt.json");
-  ASSERT_TRUE(gt.ok());
-  auto can = load_bop_model(*ds, 5);
-  ASSERT_TRUE(can.ok());
+  auto lmo = test::load_lmo_can();
+  ASSERT_TRUE(lmo.ok()) << lmo.message();
+  Model* can = &lmo->can;
+  const Frame* frame = &lmo->frame;
   ASSERT_TRUE(lib_.add(*can).ok());
-  Pose gt_pose;
-  for (const auto& e : gt->at(3))
-    if (e.obj_id == 5) gt_pose = e.T_cam_model;
+  const Pose gt_pose = lmo->gt;
   std::mt19937 rng(3);
   std::vector<Hypothesis> hyps{{5, gt_pose, 1.0}};
   for (int i = 0; i < 10; ++i) hyps.push_back({5, perturb(gt_pose, rng, 25, 0.03), 0.5});
@@ -223,18 +205,12 @@ TEST_F(GpuScorerTest, GpuBackendVerifiesLikeTheCpuBackend) {
 // Scoring every second pixel keeps the verdicts of the real LM-O cases: the ground truth accepted, the can
 // turned by 20 degrees or shifted by 2 cm rejected, on both backends.
 TEST_F(GpuScorerTest, PixelStrideTwoKeepsTheLmoVerdicts) {
-  auto ds = open_bop_dataset(kData + "/bop_lmo_sample");
-  ASSERT_TRUE(ds.ok());
-  auto frame = load_bop_frame(*ds, 2, 3);
-  ASSERT_TRUE(frame.ok());
-  auto gt = read_scene_gt(ds->scene_dir(2) + "/scene_gt.json");
-  ASSERT_TRUE(gt.ok());
-  auto can = load_bop_model(*ds, 5);
-  ASSERT_TRUE(can.ok());
+  auto lmo = test::load_lmo_can();
+  ASSERT_TRUE(lmo.ok()) << lmo.message();
+  Model* can = &lmo->can;
+  const Frame* frame = &lmo->frame;
   ASSERT_TRUE(lib_.add(*can).ok());
-  Pose gt_pose;
-  for (const auto& e : gt->at(3))
-    if (e.obj_id == 5) gt_pose = e.T_cam_model;
+  const Pose gt_pose = lmo->gt;
   const Eigen::Vector3d c = gt_pose * can->obb.center;
   std::vector<Hypothesis> hyps{{5, gt_pose, 1.0}};
   for (int a = 0; a < 3; ++a) {
