@@ -7,3 +7,5 @@ hvs_add_test(test_verify_real SOURCES verify/test_verify_real.cpp LIBS ${HVS_VER
 hvs_add_test(test_sites SOURCES verify/test_sites.cpp LIBS ${HVS_VERIFY_TEST_LIBS})
 # GPU evidence (Vulkan compute) against the CPU reference.
 hvs_add_test(test_gpu_scorer SOURCES verify/test_gpu_scorer.cpp LIBS hvs::verify GTest::gmock)
+# Physical consistency: the OBB separating-axis test against brute force.
+hvs_add_test(test_collision SOURCES verify/test_collision.cpp LIBS hvs::verify)

@@ -4,6 +4,7 @@ add_library(hvs_verify
   sites.cpp
   verifier.cpp
   gpu_backend.cpp
+  collision.cpp
 )
 add_library(hvs::verify ALIAS hvs_verify)
 target_include_directories(hvs_verify PUBLIC ${PROJECT_SOURCE_DIR})
