@@ -15,6 +15,8 @@
 #include "render/cpu_renderer.hpp"
 #include "render/gpu_renderer.hpp"
 
+#include "bench/timing.hpp"
+
 using namespace hvs;
 
 namespace {
@@ -39,16 +41,7 @@ std::vector<Hypothesis> poses(int model, int n, unsigned seed) {
   return out;
 }
 
-double median_seconds(int repeats, const std::function<void()>& fn) {
-  std::vector<double> t;
-  for (int r = 0; r < repeats; ++r) {
-    const auto a = std::chrono::steady_clock::now();
-    fn();
-    t.push_back(std::chrono::duration<double>(std::chrono::steady_clock::now() - a).count());
-  }
-  std::sort(t.begin(), t.end());
-  return t[t.size() / 2];
-}
+using bench::median_seconds;
 
 long tile_pixels(const std::vector<TileRender>& tiles) {
   long n = 0;

@@ -19,20 +19,13 @@
 #include "verify/sites.hpp"
 #include "verify/verifier.hpp"
 
+#include "bench/timing.hpp"
+
 using namespace hvs;
 
 namespace {
 
-double median_seconds(int repeats, const std::function<void()>& fn) {
-  std::vector<double> t;
-  for (int r = 0; r < repeats; ++r) {
-    const auto a = std::chrono::steady_clock::now();
-    fn();
-    t.push_back(std::chrono::duration<double>(std::chrono::steady_clock::now() - a).count());
-  }
-  std::sort(t.begin(), t.end());
-  return t[t.size() / 2];
-}
+using bench::median_seconds;
 
 std::vector<Hypothesis> around(const Pose& gt, int n, unsigned seed) {
   std::mt19937 rng(seed);

@@ -10,7 +10,6 @@
 #include "shaders/raster.vert.spv.h"
 
 namespace hvs::gpu {
-namespace {
 
 Result<vk::ShaderModule> make_shader(VkDevice dev, const uint32_t* code, size_t bytes) {
   VkShaderModuleCreateInfo ci{VK_STRUCTURE_TYPE_SHADER_MODULE_CREATE_INFO};
@@ -21,6 +20,8 @@ Result<vk::ShaderModule> make_shader(VkDevice dev, const uint32_t* code, size_t 
     return vk::vk_error("vkCreateShaderModule", r);
   return vk::ShaderModule(dev, m);
 }
+
+namespace {
 
 /// Colour attachments `colors`, then the z-buffer.
 Result<vk::RenderPass> make_render_pass(VkDevice dev, const std::vector<VkFormat>& colors_formats) {

@@ -48,6 +48,9 @@ struct RasterPipeline {
 
 Result<RasterPipeline> create_raster_pipeline(const vk::Context& ctx);
 
+/// A shader module from embedded SPIR-V (build/shaders/include/*.spv.h).
+Result<vk::ShaderModule> make_shader(VkDevice dev, const uint32_t* code, size_t bytes);
+
 /// One level of detail on the device.
 struct GpuLevel {
   vk::BufferAlloc vertices;

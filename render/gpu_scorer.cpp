@@ -34,13 +34,9 @@ constexpr int kWordsPerSite = 8;
 constexpr int kBindings = 8;
 
 Result<vk::Pipeline> make_compute(VkDevice dev, VkPipelineLayout layout, const uint32_t* code, size_t bytes) {
-  VkShaderModuleCreateInfo mci{VK_STRUCTURE_TYPE_SHADER_MODULE_CREATE_INFO};
-  mci.codeSize = bytes;
-  mci.pCode = code;
-  VkShaderModule m;
-  if (VkResult r = vkCreateShaderModule(dev, &mci, nullptr, &m); r != VK_SUCCESS)
-    return vk::vk_error("vkCreateShaderModule (compute)", r);
-  vk::ShaderModule module(dev, m);
+  auto module = gpu::make_shader(dev, code, bytes);
+  if (!module) return module.error();
+  VkShaderModule m = *module;
   VkComputePipelineCreateInfo ci{VK_STRUCTURE_TYPE_COMPUTE_PIPELINE_CREATE_INFO};
   ci.stage = {VK_STRUCTURE_TYPE_PIPELINE_SHADER_STAGE_CREATE_INFO, nullptr, 0, VK_SHADER_STAGE_COMPUTE_BIT, m, "main",
               nullptr};
