@@ -13,6 +13,7 @@
 #include "render/cpu_renderer.hpp"
 #include "render/gpu_renderer.hpp"
 #include "tests/support/test_models.hpp"
+#include "tests/support/vulkan_test.hpp"
 
 namespace hvs {
 namespace {
@@ -32,19 +33,9 @@ Hypothesis hyp(int id, const Pose& p) { return Hypothesis{id, p, 0.0}; }
 
 const Camera kCam{572.4114, 573.57043, 325.2611, 242.04899, 640, 480};
 
-class GpuRendererTest : public ::testing::Test {
+class GpuRendererTest : public test::VulkanTest {
  protected:
-  void SetUp() override {
-    auto ctx = vk::Context::create();
-    ASSERT_TRUE(ctx.ok()) << ctx.message();
-    ctx_ = std::move(ctx).value();
-  }
-  void TearDown() override {
-    if (!ctx_) return;
-    renderer_.reset();
-    const auto msgs = ctx_->validation_messages();
-    EXPECT_TRUE(msgs.empty()) << msgs.size() << " validation message(s), first: " << msgs.front();
-  }
+  void release() override { renderer_.reset(); }
   GpuRenderer& gpu(RenderParams p = {}) {
     auto r = GpuRenderer::create(*ctx_, lib_, p);
     EXPECT_TRUE(r.ok()) << r.message();
@@ -53,7 +44,6 @@ class GpuRendererTest : public ::testing::Test {
   }
   void add(const Model& m) { ASSERT_TRUE(lib_.add(m).ok()); }
 
-  std::unique_ptr<vk::Context> ctx_;
   RenderModelLibrary lib_;
   std::unique_ptr<GpuRenderer> renderer_;
 };

@@ -13,6 +13,7 @@
 #include "render/gpu_scorer.hpp"
 #include "tests/support/lmo.hpp"
 #include "tests/support/test_models.hpp"
+#include "tests/support/vulkan_test.hpp"
 #include "verify/gpu_backend.hpp"
 #include "verify/sites.hpp"
 
@@ -53,19 +54,9 @@ void expect_same(const HypothesisEvidence& g, const HypothesisEvidence& c, size_
   }
 }
 
-class GpuScorerTest : public ::testing::Test {
+class GpuScorerTest : public test::VulkanTest {
  protected:
-  void SetUp() override {
-    auto ctx = vk::Context::create();
-    ASSERT_TRUE(ctx.ok()) << ctx.message();
-    ctx_ = std::move(ctx).value();
-  }
-  void TearDown() override {
-    scorer_.reset();
-    if (!ctx_) return;
-    const auto msgs = ctx_->validation_messages();
-    EXPECT_TRUE(msgs.empty()) << msgs.size() << " validation message(s), first: " << msgs.front();
-  }
+  void release() override { scorer_.reset(); }
 
   // GPU evidence and the CPU reference on the GPU's own tiles.
   void compare(const ObservedFrame& obs, const std::vector<Hypothesis>& hyps) {
@@ -91,7 +82,6 @@ class GpuScorerTest : public ::testing::Test {
     }
   }
 
-  std::unique_ptr<vk::Context> ctx_;
   RenderModelLibrary lib_;
   std::unique_ptr<GpuScorer> scorer_;
   bool expect_sites_ = false;
