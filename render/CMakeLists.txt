@@ -12,6 +12,8 @@ add_library(hvs_render
   gpu_renderer.cpp
   gpu_renderer_state.cpp
   gpu_scorer.cpp
+  gpu_compose.cpp
+  scene_cells.cpp
 )
 add_library(hvs::render ALIAS hvs_render)
 target_include_directories(hvs_render PUBLIC ${PROJECT_SOURCE_DIR})

@@ -4,6 +4,7 @@
 #include <cmath>
 #include <cstring>
 
+#include "render/gpu_compose.hpp"
 #include "render/gpu_renderer_impl.hpp"
 #include "shaders/evidence.comp.spv.h"
 #include "shaders/sites.comp.spv.h"
@@ -68,6 +69,7 @@ struct GpuScorer::Impl {
   vk::DescriptorPool pool;
   VkDescriptorSet set = VK_NULL_HANDLE;
   vk::BufferAlloc obs_depth, obs_hsv, tiles, sites, counters, site_out;  // host-visible
+  std::unique_ptr<gpu::ComposePass> compose;  // created on the first scene request
 
   explicit Impl(const vk::Context& c) : ctx(c) {}
 
@@ -187,6 +189,75 @@ Result<std::unique_ptr<GpuScorer>> GpuScorer::create(const vk::Context& context,
 
 Result<std::vector<HypothesisEvidence>> GpuScorer::score(const ObservedFrame& observed,
                                                          const std::vector<Hypothesis>& hyps) {
+  return run(observed, hyps, nullptr, nullptr);
+}
+
+Result<SceneEvidence> GpuScorer::score_scene(const ObservedFrame& observed, const std::vector<Hypothesis>& hyps,
+                                             const ComposeParams& compose) {
+  if (Status s = compose.validate(); !s) return s.error();
+  if (!impl_->compose) {
+    auto c = gpu::ComposePass::create(impl_->ctx);
+    if (!c) return c.error();
+    impl_->compose = std::move(c).value();
+  }
+  SceneEvidence out;
+  auto ev = run(observed, hyps, &compose, &out.cells);
+  if (!ev) return ev.error();
+  out.evidence = std::move(ev).value();
+  return out;
+}
+
+namespace {
+
+/// Pages in which every set of tiles that share a frame pixel lies on one page (scene composition needs all
+/// hypotheses that can show at a pixel together). Groups are the connected components of ROI overlap.
+Result<std::vector<std::vector<gpu::Placement>>> pack_overlap_groups(std::vector<gpu::Placement> placed, int atlas) {
+  const size_t n = placed.size();
+  std::vector<int> parent(n);
+  for (size_t i = 0; i < n; ++i) parent[i] = static_cast<int>(i);
+  auto find = [&](int i) {
+    while (parent[i] != i) i = parent[i] = parent[parent[i]];
+    return i;
+  };
+  std::vector<size_t> by_u(n);
+  for (size_t i = 0; i < n; ++i) by_u[i] = i;
+  std::sort(by_u.begin(), by_u.end(), [&](size_t a, size_t b) { return placed[a].roi.u0 < placed[b].roi.u0; });
+  for (size_t a = 0; a < n; ++a) {  // sweep in u: only tiles that start before this one ends can overlap
+    const Rect& ra = placed[by_u[a]].roi;
+    for (size_t b = a + 1; b < n && placed[by_u[b]].roi.u0 < ra.u0 + ra.width; ++b) {
+      const Rect& rb = placed[by_u[b]].roi;
+      if (rb.v0 < ra.v0 + ra.height && ra.v0 < rb.v0 + rb.height)
+        parent[find(static_cast<int>(by_u[a]))] = find(static_cast<int>(by_u[b]));
+    }
+  }
+  std::map<int, std::vector<gpu::Placement>> groups;
+  for (size_t i = 0; i < n; ++i) groups[find(static_cast<int>(i))].push_back(placed[i]);
+  std::vector<std::vector<gpu::Placement>> pages;
+  std::vector<gpu::Placement> current;
+  for (auto& [root, g] : groups) {
+    std::vector<gpu::Placement> trial = current;
+    trial.insert(trial.end(), g.begin(), g.end());
+    auto packed = gpu::pack_pages(trial, atlas);
+    if (packed.size() <= 1) {
+      current = std::move(trial);
+      continue;
+    }
+    if (gpu::pack_pages(g, atlas).size() > 1)
+      return Error{"a group of " + std::to_string(g.size()) +
+                   " overlapping hypotheses does not fit one atlas page of " + std::to_string(atlas) +
+                   " px; use a larger atlas or a pixel stride"};
+    pages.push_back(gpu::pack_pages(current, atlas).front());
+    current = g;
+  }
+  if (!current.empty()) pages.push_back(gpu::pack_pages(current, atlas).front());
+  return pages;
+}
+
+}  // namespace
+
+Result<std::vector<HypothesisEvidence>> GpuScorer::run(const ObservedFrame& observed,
+                                                       const std::vector<Hypothesis>& hyps,
+                                                       const ComposeParams* compose, SceneCells* cells) {
   stats_ = {};
   gpu::RendererState& st = renderer_->state();
   Impl& im = *impl_;
@@ -223,7 +294,18 @@ Result<std::vector<HypothesisEvidence>> GpuScorer::score(const ObservedFrame& ob
                  0,
                  0,
                  im.params.depth_inlier_per_m2};
-  for (auto& page : gpu::pack_pages(std::move(placed).value(), st.atlas_side)) {
+  std::vector<std::vector<gpu::Placement>> pages;
+  if (compose) {
+    auto p = pack_overlap_groups(std::move(placed).value(), st.atlas_side);
+    if (!p) return p.error();
+    pages = std::move(p).value();
+  } else {
+    pages = gpu::pack_pages(std::move(placed).value(), st.atlas_side);
+  }
+  std::vector<uint8_t> photometric(hyps.size());
+  for (size_t i = 0; i < hyps.size(); ++i) photometric[i] = out[i].photometric;
+  std::vector<uint32_t> records, near_single(compose ? hyps.size() : 0, 0);
+  for (auto& page : pages) {
     auto gms = st.prepare_page(cam, hyps, page, false);
     if (!gms) return gms.error();
     // Tile table and the sites of the page's hypotheses.
@@ -249,6 +331,12 @@ Result<std::vector<HypothesisEvidence>> GpuScorer::score(const ObservedFrame& ob
     im.ctx.flush(im.tiles);
     im.ctx.flush(im.sites);
     im.write_set(st);
+    if (compose) {
+      if (Status c = im.compose->prepare(observed, page, hyps, photometric, im.params, *compose, st, im.obs_depth,
+                                         im.obs_hsv);
+          !c)
+        return c.error();
+    }
     push.n_tiles = static_cast<int32_t>(tiles.size());
     push.n_sites = static_cast<int32_t>(sites.size());
 
@@ -268,8 +356,16 @@ Result<std::vector<HypothesisEvidence>> GpuScorer::score(const ObservedFrame& ob
       mb.dstAccessMask = VK_ACCESS_HOST_READ_BIT;
       vkCmdPipelineBarrier(cb, VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT, VK_PIPELINE_STAGE_HOST_BIT, 0, 1, &mb, 0, nullptr,
                            0, nullptr);
+      if (compose) im.compose->record(cb);
     });
     if (!s) return s.error();
+    while (compose) {  // the attachments still hold the page: a too-small record buffer only re-runs the dispatch
+      auto done = im.compose->collect(records, near_single);
+      if (!done) return done.error();
+      if (*done) break;
+      if (Status again = im.ctx.submit_and_wait([&](VkCommandBuffer cb) { im.compose->record(cb); }); !again)
+        return again.error();
+    }
     im.ctx.invalidate(im.counters);
     im.ctx.invalidate(im.site_out);
 
@@ -303,6 +399,11 @@ Result<std::vector<HypothesisEvidence>> GpuScorer::score(const ObservedFrame& ob
       se.ncc = static_cast<float>(static_cast<double>(n * sab - sa * sb) /
                                   std::sqrt(static_cast<double>(var_a) * static_cast<double>(var_b)));
     }
+  }
+  if (compose) {
+    auto c = build_cells_from_records(observed.stride, out, near_single, records.data(), records.size());
+    if (!c) return c.error();
+    *cells = std::move(c).value();
   }
   return out;
 }

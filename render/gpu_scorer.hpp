@@ -8,6 +8,7 @@
 
 #include "render/evidence.hpp"
 #include "render/gpu_renderer.hpp"
+#include "render/scene_cells.hpp"
 
 namespace hvs {
 
@@ -22,6 +23,11 @@ class GpuScorer {
   /// Evidence of every hypothesis against `observed`, in request order (zeros for hypotheses out of view).
   Result<std::vector<HypothesisEvidence>> score(const ObservedFrame& observed, const std::vector<Hypothesis>& hyps);
 
+  /// Evidence and the scene cells (render/scene_cells.hpp) in one pass: the composition runs on each atlas page
+  /// right after its evidence; hypotheses whose tiles overlap are kept on one page.
+  Result<SceneEvidence> score_scene(const ObservedFrame& observed, const std::vector<Hypothesis>& hyps,
+                                    const ComposeParams& compose);
+
   /// Rendering on the same device and atlas (e.g. for overlays).
   GpuRenderer& renderer() { return *renderer_; }
   const GpuRenderStats& last_stats() const { return stats_; }
@@ -29,6 +35,8 @@ class GpuScorer {
  private:
   struct Impl;
   GpuScorer() = default;
+  Result<std::vector<HypothesisEvidence>> run(const ObservedFrame& observed, const std::vector<Hypothesis>& hyps,
+                                              const ComposeParams* compose, SceneCells* cells);
   std::unique_ptr<GpuRenderer> renderer_;
   std::unique_ptr<Impl> impl_;
   GpuRenderStats stats_;

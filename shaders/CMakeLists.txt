@@ -4,7 +4,7 @@ set(HVS_SHADER_OUT ${CMAKE_CURRENT_BINARY_DIR}/include/shaders)
 file(MAKE_DIRECTORY ${HVS_SHADER_OUT})
 file(GLOB HVS_SHADER_INCLUDES ${CMAKE_CURRENT_SOURCE_DIR}/*.glsl)
 set(HVS_SHADER_HEADERS)
-foreach(src raster.vert raster.frag evidence.comp sites.comp)
+foreach(src raster.vert raster.frag evidence.comp sites.comp compose.comp)
   string(REPLACE "." "_" var ${src})
   set(out ${HVS_SHADER_OUT}/${src}.spv.h)
   add_custom_command(OUTPUT ${out}

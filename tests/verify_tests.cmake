@@ -9,3 +9,7 @@ hvs_add_test(test_sites SOURCES verify/test_sites.cpp LIBS ${HVS_VERIFY_TEST_LIB
 hvs_add_test(test_gpu_scorer SOURCES verify/test_gpu_scorer.cpp LIBS hvs::verify GTest::gmock)
 # Physical consistency: the OBB separating-axis test against brute force.
 hvs_add_test(test_collision SOURCES verify/test_collision.cpp LIBS hvs::verify)
+# Scene hypotheses: cells against the pixel reference, duplicates, collisions, pseudo-surfaces, search.
+hvs_add_test(test_scene SOURCES verify/test_scene.cpp LIBS hvs::verify GTest::gmock)
+# Scene composition on the GPU against the CPU reference cells.
+hvs_add_test(test_gpu_scene SOURCES verify/test_gpu_scene.cpp LIBS hvs::verify GTest::gmock)

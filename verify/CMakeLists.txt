@@ -5,6 +5,9 @@ add_library(hvs_verify
   verifier.cpp
   gpu_backend.cpp
   collision.cpp
+  scene.cpp
+  search.cpp
+  scene_verifier.cpp
 )
 add_library(hvs::verify ALIAS hvs_verify)
 target_include_directories(hvs_verify PUBLIC ${PROJECT_SOURCE_DIR})

@@ -10,6 +10,10 @@ class GpuBackend final : public EvidenceBackend {
                                                 const std::vector<Hypothesis>& hyps) override {
     return scorer_->score(observed, hyps);
   }
+  Result<SceneEvidence> score_scene(const ObservedFrame& observed, const std::vector<Hypothesis>& hyps,
+                                    const ComposeParams& compose) override {
+    return scorer_->score_scene(observed, hyps, compose);
+  }
 
  private:
   std::unique_ptr<GpuScorer> scorer_;

@@ -52,6 +52,9 @@ const char* reason_name(RejectReason r) {
     case RejectReason::TooManyConflicts: return "too_many_conflicts";
     case RejectReason::HueMismatch: return "hue_mismatch";
     case RejectReason::SiteBelowThreshold: return "site_below_threshold";
+    case RejectReason::BelowSupport: return "below_support";
+    case RejectReason::Collision: return "collision";
+    case RejectReason::NotInBestScene: return "not_in_best_scene";
   }
   return "unknown";
 }

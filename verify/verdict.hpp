@@ -50,6 +50,10 @@ enum class RejectReason {
   TooManyConflicts,   ///< the hypothesis would hide surfaces that are visibly there
   HueMismatch,        ///< colour disagrees
   SiteBelowThreshold, ///< a correlation site correlates poorly
+  // Scene search (verify/scene.hpp), for hypotheses that pass on their own:
+  BelowSupport,       ///< it would sink into the support plane
+  Collision,          ///< its box intersects that of a hypothesis of the best scene
+  NotInBestScene,     ///< the best scene is better without it (a duplicate, or explained by the others)
 };
 
 const char* reason_name(RejectReason r);  ///< "accepted", "not_visible", "too_few_inliers", ...

@@ -31,6 +31,23 @@ class CpuBackend final : public EvidenceBackend {
     return out;
   }
 
+  Result<SceneEvidence> score_scene(const ObservedFrame& observed, const std::vector<Hypothesis>& hyps,
+                                    const ComposeParams& compose) override {
+    if (Status s = evidence_.validate(); !s) return s.error();
+    auto tiles = renderer_.render_tiles(observed.camera, hyps);
+    if (!tiles) return tiles.error();
+    SceneEvidence out;
+    for (size_t i = 0; i < hyps.size(); ++i) {
+      const RenderModel* m = models_.find(hyps[i].model_id);
+      if (!m) return Error{"hypothesis " + std::to_string(i) + ": unknown model id " + std::to_string(hyps[i].model_id)};
+      out.evidence.push_back(score_tile(observed, (*tiles)[i], hyps[i].T_cam_model, m->sites, m->photometric, evidence_));
+    }
+    auto cells = build_cells(observed, *tiles, hyps, models_, evidence_, compose);
+    if (!cells) return cells.error();
+    out.cells = std::move(cells).value();
+    return out;
+  }
+
  private:
   const RenderModelLibrary& models_;
   CpuRenderer renderer_;
@@ -43,6 +60,33 @@ std::unique_ptr<EvidenceBackend> make_cpu_backend(const RenderModelLibrary& mode
                                                   const EvidenceParams& evidence) {
   return std::make_unique<CpuBackend>(models, render, evidence);
 }
+
+namespace detail {
+
+std::vector<HypothesisResult> judge_all(std::vector<HypothesisEvidence>&& evidence, const std::vector<Hypothesis>& hyps,
+                                        const VerifyParams& params) {
+  // Pixel-count thresholds are in frame pixels: on a grid of stride s each sample stands for s^2 of them.
+  VerifyParams judged = params;
+  const uint32_t area = static_cast<uint32_t>(params.pixel_stride * params.pixel_stride);
+  judged.min_visible_px = (params.min_visible_px + area - 1) / area;
+  judged.min_hue_px = (params.min_hue_px + area - 1) / area;
+  std::vector<HypothesisResult> results(hyps.size());
+  for (size_t i = 0; i < hyps.size(); ++i) {
+    HypothesisResult& r = results[i];
+    r.index = static_cast<int>(i);
+    r.hypothesis = hyps[i];
+    r.evidence = std::move(evidence[i]);
+    r.verdict = judge(r.evidence, judged);
+    r.passed_alone = r.verdict.accepted;
+    for (SiteEvidence& se : r.evidence.sites) {  // report sites in frame pixels
+      se.u *= params.pixel_stride;
+      se.v *= params.pixel_stride;
+    }
+  }
+  return results;
+}
+
+}  // namespace detail
 
 Result<std::vector<HypothesisResult>> verify_hypotheses(EvidenceBackend& backend, const Frame& frame,
                                                         const std::vector<Hypothesis>& hyps,
@@ -57,23 +101,7 @@ Result<std::vector<HypothesisResult>> verify_hypotheses(EvidenceBackend& backend
     return Error{"evidence backend returned " + std::to_string(evidence->size()) + " results for " +
                  std::to_string(hyps.size()) + " hypotheses"};
 
-  // Pixel-count thresholds are in frame pixels: on a grid of stride s each sample stands for s^2 of them.
-  VerifyParams judged = params;
-  const uint32_t area = static_cast<uint32_t>(params.pixel_stride * params.pixel_stride);
-  judged.min_visible_px = (params.min_visible_px + area - 1) / area;
-  judged.min_hue_px = (params.min_hue_px + area - 1) / area;
-  std::vector<HypothesisResult> results(hyps.size());
-  for (size_t i = 0; i < hyps.size(); ++i) {
-    HypothesisResult& r = results[i];
-    r.index = static_cast<int>(i);
-    r.hypothesis = hyps[i];
-    r.evidence = std::move((*evidence)[i]);
-    r.verdict = judge(r.evidence, judged);
-    for (SiteEvidence& se : r.evidence.sites) {  // report sites in frame pixels
-      se.u *= params.pixel_stride;
-      se.v *= params.pixel_stride;
-    }
-  }
+  std::vector<HypothesisResult> results = detail::judge_all(std::move(evidence).value(), hyps, params);
   // Accepted first, then by descending score; ties keep request order.
   std::stable_sort(results.begin(), results.end(), [](const HypothesisResult& a, const HypothesisResult& b) {
     if (a.verdict.accepted != b.verdict.accepted) return a.verdict.accepted;

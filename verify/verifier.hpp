@@ -7,6 +7,8 @@
 #include "core/frame.hpp"
 #include "core/hypothesis.hpp"
 #include "render/renderer.hpp"
+#include "render/scene_cells.hpp"
+#include "verify/search.hpp"
 #include "verify/verdict.hpp"
 
 namespace hvs {
@@ -15,7 +17,12 @@ struct HypothesisResult {
   int index = 0;              ///< position in the request
   Hypothesis hypothesis;
   HypothesisEvidence evidence;
-  Verdict verdict;
+  Verdict verdict;            ///< with a scene search: accepted = member of the best scene
+  // Scene search only (verify_scene):
+  bool passed_alone = false;  ///< the verdict on its own evidence accepted it
+  double marginal = 0;        ///< Score(X*) - Score(X* without it) for members, Score(X* + it) - Score(X*) else
+  std::vector<int> collides_with;  ///< hypotheses (request indices) whose shrunk boxes intersect its own
+  int group = -1;             ///< independent group of the search; -1: not a candidate
 };
 
 /// Where the evidence is computed.
@@ -25,6 +32,9 @@ class EvidenceBackend {
   /// Evidence for each hypothesis, in request order. Errors name the hypothesis.
   virtual Result<std::vector<HypothesisEvidence>> score(const ObservedFrame& observed,
                                                         const std::vector<Hypothesis>& hyps) = 0;
+  /// Evidence plus the scene cells for composition (render/scene_cells.hpp).
+  virtual Result<SceneEvidence> score_scene(const ObservedFrame& observed, const std::vector<Hypothesis>& hyps,
+                                            const ComposeParams& compose) = 0;
 };
 
 /// CPU reference backend: CpuRenderer tiles + score_tile.
@@ -36,5 +46,26 @@ std::unique_ptr<EvidenceBackend> make_cpu_backend(const RenderModelLibrary& mode
 Result<std::vector<HypothesisResult>> verify_hypotheses(EvidenceBackend& backend, const Frame& frame,
                                                         const std::vector<Hypothesis>& hyps,
                                                         const VerifyParams& params);
+
+/// The verified scene of one frame.
+struct SceneVerification {
+  std::vector<HypothesisResult> results;  ///< members of X* by descending marginal, then the others as in
+                                          ///< verify_hypotheses
+  SceneProblem problem;                   ///< cells, candidates, collisions, groups, support plane
+  SearchResult search;                    ///< X*, Score(X*), per-group statistics
+};
+
+/// Verifies `hyps` as a scene: per-hypothesis verdicts, then the search for the best consistent subset
+/// (verify/scene.hpp, verify/search.hpp). Hypotheses that pass alone but are left out of X* are rejected with
+/// BelowSupport, Collision or NotInBestScene.
+Result<SceneVerification> verify_scene(EvidenceBackend& backend, const RenderModelLibrary& models, const Frame& frame,
+                                       const std::vector<Hypothesis>& hyps, const VerifyParams& params,
+                                       const SceneParams& scene, const SearchParams& search);
+
+namespace detail {
+/// Verdicts on each hypothesis's own evidence, in request order (sites reported in frame pixels).
+std::vector<HypothesisResult> judge_all(std::vector<HypothesisEvidence>&& evidence, const std::vector<Hypothesis>& hyps,
+                                        const VerifyParams& params);
+}  // namespace detail
 
 }  // namespace hvs

@@ -11,79 +11,18 @@
 #include <map>
 #include <memory>
 
-#include "core/bop.hpp"
-#include "core/model_io.hpp"
 #include "render/cpu_renderer.hpp"
-#include "verify/sites.hpp"
+#include "tests/support/bop_scene.hpp"
 #include "verify/verifier.hpp"
 
 namespace hvs {
 namespace {
 
-std::string data(const std::string& rel) { return std::string(HVS_SHARED_DATA) + "/" + rel; }
-
-/// `T` turned by `deg` about `axis_cam` (camera frame) through the model point `centre`.
-Pose turned(const Pose& T, const Eigen::Vector3d& centre, const Eigen::Vector3d& axis_cam, double deg) {
-  const Eigen::Vector3d c = T * centre;
-  const Eigen::Matrix3d Rd = Eigen::AngleAxisd(deg * M_PI / 180, axis_cam.normalized()).toRotationMatrix();
-  return {Rd * T.R, Rd * (T.t - c) + c};
-}
-
-Pose shifted(const Pose& T, const Eigen::Vector3d& delta_cam) { return {T.R, T.t + delta_cam}; }
-
-/// `T` moved by `metres` along the viewing ray through the model point `centre` (negative: toward the camera).
-Pose along_ray(const Pose& T, const Eigen::Vector3d& centre, double metres) {
-  return shifted(T, (T * centre).normalized() * metres);
-}
-
-/// One BOP frame with its ground truth and the models of the annotated objects, prepared like `hvs verify` does.
-struct Scene {
-  Frame frame;
-  std::vector<BopGtEntry> gt;
-  std::map<int, Model> models;
-  RenderModelLibrary lib;
-
-  static std::unique_ptr<Scene> load(const std::string& root, int scene_id, int im_id) {
-    auto s = std::make_unique<Scene>();
-    auto ds = open_bop_dataset(data(root));
-    EXPECT_TRUE(ds.ok()) << ds.message();
-    if (!ds) return s;
-    auto frame = load_bop_frame(*ds, scene_id, im_id);
-    auto gt = read_scene_gt(ds->scene_dir(scene_id) + "/scene_gt.json");
-    EXPECT_TRUE(frame.ok() && gt.ok());
-    if (!frame || !gt) return s;
-    s->frame = std::move(*frame);
-    std::vector<Model> models;
-    for (const BopGtEntry& g : gt->at(im_id)) {
-      if (!std::filesystem::exists(ds->model_path(g.obj_id))) continue;  // LM-O: only the can's mesh is here
-      auto m = load_bop_model(*ds, g.obj_id);
-      EXPECT_TRUE(m.ok()) << m.message();
-      if (!m) continue;
-      s->gt.push_back(g);
-      models.push_back(std::move(*m));
-    }
-    // As the CLI does: models without sites get automatic ones where that is reliable (textured models only;
-    // these scans carry vertex colours, so they are judged on depth and hue).
-    EXPECT_TRUE(prepare_models_for_verification(models).ok());
-    for (Model& m : models) {
-      EXPECT_TRUE(s->lib.add(m).ok());
-      s->models.emplace(m.id, std::move(m));
-    }
-    return s;
-  }
-
-  /// Results in request order.
-  std::vector<HypothesisResult> verify(const std::vector<Hypothesis>& hyps, const Frame* other = nullptr) const {
-    const VerifyParams params;
-    auto backend = make_cpu_backend(lib, RenderParams{}, params.evidence);
-    auto r = verify_hypotheses(*backend, other ? *other : frame, hyps, params);
-    EXPECT_TRUE(r.ok()) << (r.ok() ? "" : r.message());
-    std::vector<HypothesisResult> out(hyps.size());
-    if (r)
-      for (HypothesisResult& h : *r) out.at(h.index) = std::move(h);
-    return out;
-  }
-};
+using test::along_ray;
+using test::data;
+using test::Scene;
+using test::shifted;
+using test::turned;
 
 void print(const std::string& what, const HypothesisResult& r) {
   const HypothesisEvidence& e = r.evidence;

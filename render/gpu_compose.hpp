@@ -1,0 +1,33 @@
+#pragma once
+// Internal to the scorer: the scene-composition compute pass (shaders/compose.comp) over one atlas page.
+#include <memory>
+#include <vector>
+
+#include "render/gpu_renderer_impl.hpp"
+#include "render/scene_cells.hpp"
+
+namespace hvs::gpu {
+
+class ComposePass {
+ public:
+  static Result<std::unique_ptr<ComposePass>> create(const vk::Context& ctx);
+  ~ComposePass();
+
+  /// Uploads the page's tile table and pixel bins. `photometric` per hypothesis of the request.
+  Status prepare(const ObservedFrame& obs, const std::vector<Placement>& page, const std::vector<Hypothesis>& hyps,
+                 const std::vector<uint8_t>& photometric, const EvidenceParams& evidence,
+                 const ComposeParams& compose, const RendererState& st, const vk::BufferAlloc& obs_depth,
+                 const vk::BufferAlloc& obs_hsv);
+  /// Records the dispatch (after the page's render pass) and the barrier to the host.
+  void record(VkCommandBuffer cb);
+  /// After the submission: appends the page's records and adds its single-Near counts (per hypothesis).
+  /// false: the record buffer was too small; it has been grown, record() and submit again.
+  Result<bool> collect(std::vector<uint32_t>& records, std::vector<uint32_t>& near_single);
+
+ private:
+  struct Impl;
+  explicit ComposePass(std::unique_ptr<Impl> impl);
+  std::unique_ptr<Impl> impl_;
+};
+
+}  // namespace hvs::gpu

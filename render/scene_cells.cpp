@@ -1,0 +1,285 @@
+#include "render/scene_cells.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <cstdlib>
+#include <cstring>
+#include <numeric>
+#include <string>
+
+#include "render/hsv.hpp"
+
+namespace hvs {
+namespace {
+
+Rgba8 tile_hsv(const TileRender& tile, int iu, int iv) {
+  if (!tile.hsv.empty()) return tile.hsv.at(iu, iv);
+  const Rgba8 c = tile.color.at(iu, iv);
+  if (c.a == 0) return Rgba8{};
+  return hsv8(Rgb8{c.r, c.g, c.b});
+}
+
+bool entry_less(const CellBuilder::PixelEntry& a, const CellBuilder::PixelEntry& b) {
+  const bool na = a.state == PixelState::Near, nb = b.state == PixelState::Near;
+  if (na != nb) return nb;  // covered entries first
+  if (!na && a.depth != b.depth) return a.depth < b.depth;
+  return a.hyp < b.hyp;
+}
+
+}  // namespace
+
+const char* state_name(PixelState s) {
+  switch (s) {
+    case PixelState::NoDepth: return "no_depth";
+    case PixelState::Inlier: return "inlier";
+    case PixelState::Occluded: return "occluded";
+    case PixelState::Conflict: return "conflict";
+    case PixelState::Near: return "near";
+  }
+  return "?";
+}
+
+Status ComposeParams::validate() const {
+  if (!(clutter_margin_m >= 0) || !std::isfinite(clutter_margin_m))
+    return Error{"ComposeParams: clutter_margin_m must be finite and >= 0 (got " + std::to_string(clutter_margin_m) +
+                 ")"};
+  if (max_record_words < 1024)
+    return Error{"ComposeParams: max_record_words must be >= 1024 (got " + std::to_string(max_record_words) + ")"};
+  if (initial_record_words < 64 || initial_record_words > max_record_words)
+    return Error{"ComposeParams: initial_record_words must be in [64, max_record_words] (got " +
+                 std::to_string(initial_record_words) + ")"};
+  return {};
+}
+
+NearBox make_near_box(const RenderModel& model, const Pose& T, float margin_m) {
+  NearBox b;
+  const Eigen::Matrix3d axes = T.R * model.obb.axes;
+  const Eigen::Vector3d c = T * model.obb.center;
+  for (int r = 0; r < 3; ++r) {
+    for (int k = 0; k < 3; ++k) b.rows[r][k] = static_cast<float>(axes(k, r));
+    b.centre[r] = static_cast<float>(c(r));
+    b.half[r] = static_cast<float>(model.obb.half_extents(r)) + margin_m;
+  }
+  return b;
+}
+
+bool near_box_contains(const NearBox& b, const float p[3]) {
+  const float d0 = p[0] - b.centre[0], d1 = p[1] - b.centre[1], d2 = p[2] - b.centre[2];
+  for (int r = 0; r < 3; ++r) {
+    const float a = b.rows[r][0] * d0;
+    const float ab = a + b.rows[r][1] * d1;
+    const float q = ab + b.rows[r][2] * d2;
+    if (!(std::abs(q) <= b.half[r])) return false;
+  }
+  return true;
+}
+
+void observed_point(const Camera& cam, int u, int v, float z, float out[3]) {
+  const float inv_fx = static_cast<float>(1.0 / cam.fx), inv_fy = static_cast<float>(1.0 / cam.fy);
+  const float cx = static_cast<float>(cam.cx), cy = static_cast<float>(cam.cy);
+  const float x = (static_cast<float>(u) - cx) * inv_fx;
+  const float y = (static_cast<float>(v) - cy) * inv_fy;
+  out[0] = x * z;
+  out[1] = y * z;
+  out[2] = z;
+}
+
+CellBuilder::Acc& CellBuilder::cell_for(const std::vector<PixelEntry>& sorted) {
+  key_.clear();
+  for (const PixelEntry& e : sorted) {
+    const uint32_t w = static_cast<uint32_t>(e.hyp) << 3 | static_cast<uint32_t>(e.state);
+    key_.append(reinterpret_cast<const char*>(&w), sizeof w);
+  }
+  auto [it, inserted] = index_.try_emplace(key_, static_cast<uint32_t>(cells_.size()));
+  if (inserted) {
+    Acc& a = cells_.emplace_back();
+    for (const PixelEntry& e : sorted) a.entries.push_back({e.hyp, e.state, 0, 0});
+  }
+  return cells_[it->second];
+}
+
+void CellBuilder::add_pixel(std::vector<PixelEntry>& entries) {
+  if (entries.empty()) return;
+  std::sort(entries.begin(), entries.end(), entry_less);
+  Acc& a = cell_for(entries);
+  ++a.pixels;
+  for (size_t k = 0; k < entries.size(); ++k) {
+    a.entries[k].hue_sum += entries[k].hue;
+    a.entries[k].gray_sum += entries[k].gray;
+  }
+}
+
+void CellBuilder::add_single(int32_t hyp, PixelState state, uint32_t pixels, uint64_t hue_sum, uint64_t gray_sum) {
+  if (pixels == 0) return;
+  std::vector<PixelEntry> one{{hyp, state, 0.0f, 0, 0}};
+  Acc& a = cell_for(one);
+  a.pixels += pixels;
+  a.entries[0].hue_sum += hue_sum;
+  a.entries[0].gray_sum += gray_sum;
+}
+
+SceneCells CellBuilder::finish(int stride, std::vector<uint8_t> photometric) {
+  std::vector<std::pair<const std::string*, uint32_t>> order;
+  order.reserve(index_.size());
+  for (const auto& [k, i] : index_) order.emplace_back(&k, i);
+  std::sort(order.begin(), order.end(), [](const auto& a, const auto& b) { return *a.first < *b.first; });
+  SceneCells out;
+  out.stride = stride;
+  out.hypotheses = static_cast<int>(photometric.size());
+  out.photometric = std::move(photometric);
+  for (const auto& [k, i] : order) {
+    Acc& a = cells_[i];
+    if (a.pixels == 0) continue;
+    out.cells.push_back({a.pixels, static_cast<uint32_t>(out.entries.size()), static_cast<uint32_t>(a.entries.size())});
+    out.entries.insert(out.entries.end(), a.entries.begin(), a.entries.end());
+  }
+  cells_.clear();
+  index_.clear();
+  return out;
+}
+
+bool pixel_entry(const ObservedFrame& obs, const TileRender& t, const NearBox& box, int hyp, bool photometric,
+                 uint32_t min_sat8, const EvidenceParams& evidence, int u, int v, float d_obs, const float p[3],
+                 CellBuilder::PixelEntry& e) {
+  if (t.roi.empty() || u < t.roi.u0 || u >= t.roi.u0 + t.roi.width || v < t.roi.v0 || v >= t.roi.v0 + t.roi.height)
+    return false;
+  const int iu = u - t.roi.u0, iv = v - t.roi.v0;
+  if (!t.covered(iu, iv)) {
+    if (!(d_obs > 0.0f && near_box_contains(box, p))) return false;
+    e = {hyp, PixelState::Near, 0.0f, 0, 0};
+    return true;
+  }
+  const float d_hyp = t.depth.at(iu, iv);
+  e = {hyp, PixelState::NoDepth, d_hyp, 0, 0};
+  if (d_obs == 0.0f) return true;
+  const float diff = d_obs - d_hyp;
+  if (!(std::abs(diff) < depth_tolerance(evidence, d_hyp))) {
+    e.state = diff < 0 ? PixelState::Occluded : PixelState::Conflict;
+    return true;
+  }
+  e.state = PixelState::Inlier;
+  if (!photometric) return true;
+  const Rgba8 h = tile_hsv(t, iu, iv), o = obs.hsv.at(u, v);
+  if (h.g >= min_sat8 && o.g >= min_sat8) {
+    const int d = std::abs(static_cast<int>(h.r) - static_cast<int>(o.r));
+    e.hue = static_cast<uint32_t>(128 - std::min(d, 256 - d));
+  } else {
+    e.gray = static_cast<uint32_t>(255 - std::abs(static_cast<int>(h.b) - static_cast<int>(o.b)));
+  }
+  return true;
+}
+
+Result<SceneCells> build_cells(const ObservedFrame& obs, const std::vector<TileRender>& tiles,
+                               const std::vector<Hypothesis>& hyps, const RenderModelLibrary& models,
+                               const EvidenceParams& evidence, const ComposeParams& compose) {
+  if (Status s = compose.validate(); !s) return s.error();
+  if (tiles.size() != hyps.size())
+    return Error{"build_cells: " + std::to_string(tiles.size()) + " tiles for " + std::to_string(hyps.size()) +
+                 " hypotheses"};
+  const int W = obs.depth.width, H = obs.depth.height;
+  const uint32_t min_sat8 = min_saturation8(evidence.min_saturation);
+  std::vector<uint8_t> photometric(hyps.size(), 0);
+  std::vector<NearBox> boxes(hyps.size());
+  std::vector<int> live;
+  for (size_t i = 0; i < hyps.size(); ++i) {
+    const RenderModel* m = models.find(hyps[i].model_id);
+    if (!m) return Error{"hypothesis " + std::to_string(i) + ": unknown model id " + std::to_string(hyps[i].model_id)};
+    photometric[i] = m->photometric && obs.has_color;
+    boxes[i] = make_near_box(*m, hyps[i].T_cam_model, compose.clutter_margin_m);
+    const Rect& r = tiles[i].roi;
+    if (r.empty()) continue;
+    if (r.u0 < 0 || r.v0 < 0 || r.u0 + r.width > W || r.v0 + r.height > H || tiles[i].depth.width != r.width ||
+        tiles[i].depth.height != r.height || tiles[i].color.width != r.width || tiles[i].color.height != r.height)
+      return Error{"build_cells: tile " + std::to_string(i) + " does not match its ROI or the frame"};
+    live.push_back(static_cast<int>(i));
+  }
+  CellBuilder builder;
+  std::vector<CellBuilder::PixelEntry> px;
+  std::vector<int> row_tiles;
+  for (int v = 0; v < H; ++v) {
+    row_tiles.clear();
+    for (int i : live)
+      if (v >= tiles[i].roi.v0 && v < tiles[i].roi.v0 + tiles[i].roi.height) row_tiles.push_back(i);
+    if (row_tiles.empty()) continue;
+    for (int u = 0; u < W; ++u) {
+      px.clear();
+      const float d_obs = obs.depth.at(u, v);
+      float p[3];
+      observed_point(obs.camera, u, v, d_obs, p);
+      for (int i : row_tiles) {
+        CellBuilder::PixelEntry e;
+        if (pixel_entry(obs, tiles[i], boxes[i], i, photometric[i], min_sat8, evidence, u, v, d_obs, p, e))
+          px.push_back(e);
+      }
+      builder.add_pixel(px);
+    }
+  }
+  return builder.finish(obs.stride, std::move(photometric));
+}
+
+Result<SceneCells> build_cells_from_records(int stride, const std::vector<HypothesisEvidence>& evidence,
+                                            const std::vector<uint32_t>& near_single_px, const uint32_t* rec,
+                                            size_t words) {
+  const size_t n = evidence.size();
+  if (near_single_px.size() != n)
+    return Error{"build_cells_from_records: " + std::to_string(near_single_px.size()) + " near counters for " +
+                 std::to_string(n) + " hypotheses"};
+  // Per hypothesis and state: pixels and sums that lie in multi-entry pixels.
+  struct Multi {
+    uint64_t px[5] = {0, 0, 0, 0, 0};
+    uint64_t hue = 0, gray = 0;
+  };
+  std::vector<Multi> multi(n);
+  CellBuilder builder;
+  std::vector<CellBuilder::PixelEntry> px;
+  size_t k = 0;
+  while (k < words) {
+    if (k + 2 > words) return Error{"scene records truncated at word " + std::to_string(k)};
+    const uint32_t count = rec[k + 1];
+    if (count < 2 || k + 2 + 3 * size_t{count} > words)
+      return Error{"scene record at word " + std::to_string(k) + " has a bad entry count " + std::to_string(count)};
+    px.clear();
+    for (uint32_t j = 0; j < count; ++j) {
+      const uint32_t* w = rec + k + 2 + 3 * j;
+      const uint32_t hyp = w[0] & 0xFFFFFFu, state = (w[0] >> 24) & 7u, kind = w[0] >> 28;
+      if (hyp >= n || state > 4 || kind > 2)
+        return Error{"scene record at word " + std::to_string(k) + " names hypothesis " + std::to_string(hyp) +
+                     " state " + std::to_string(state)};
+      CellBuilder::PixelEntry e{static_cast<int32_t>(hyp), static_cast<PixelState>(state), 0.0f, 0, 0};
+      std::memcpy(&e.depth, &w[2], sizeof(float));
+      if (kind == 1) e.hue = w[1];
+      if (kind == 2) e.gray = w[1];
+      Multi& m = multi[hyp];
+      ++m.px[state];
+      m.hue += e.hue;
+      m.gray += e.gray;
+      px.push_back(e);
+    }
+    builder.add_pixel(px);
+    k += 2 + 3 * size_t{count};
+  }
+  std::vector<uint8_t> photometric(n);
+  for (size_t h = 0; h < n; ++h) {
+    const HypothesisEvidence& e = evidence[h];
+    photometric[h] = e.photometric;
+    const Multi& m = multi[h];
+    const uint64_t hue = static_cast<uint64_t>(std::llround(e.hue_sum * 128.0));
+    const uint64_t gray = static_cast<uint64_t>(std::llround(e.gray_sum * 255.0));
+    const uint64_t totals[4] = {e.no_depth_px, e.inlier_px, e.occluded_px, e.conflict_px};
+    for (int s = 0; s < 4; ++s)
+      if (m.px[s] > totals[s])
+        return Error{"scene records give hypothesis " + std::to_string(h) + " more " +
+                     state_name(static_cast<PixelState>(s)) + " pixels than its evidence"};
+    if (m.hue > hue || m.gray > gray)
+      return Error{"scene records give hypothesis " + std::to_string(h) + " more colour than its evidence"};
+    for (int s = 0; s < 4; ++s) {
+      const bool inl = s == static_cast<int>(PixelState::Inlier);
+      builder.add_single(static_cast<int32_t>(h), static_cast<PixelState>(s), static_cast<uint32_t>(totals[s] - m.px[s]),
+                         inl ? hue - m.hue : 0, inl ? gray - m.gray : 0);
+    }
+    builder.add_single(static_cast<int32_t>(h), PixelState::Near, near_single_px[h], 0, 0);
+  }
+  return builder.finish(stride, std::move(photometric));
+}
+
+}  // namespace hvs

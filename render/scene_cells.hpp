@@ -1,0 +1,140 @@
+#pragma once
+// Composition of hypothesis tiles for scene scoring: which hypotheses could show at each pixel, in depth order,
+// and how each would explain it. The scene score of any subset X (verify/scene.hpp) is then a sum over "cells"
+// -- sets of pixels that share the same depth-ordered list of (hypothesis, state) entries -- so a subset is
+// scored in O(cells) without touching pixels again, and without re-rendering anything.
+//
+// For a pixel i (on the grid of ObservedFrame::stride) and a hypothesis h whose tile ROI contains i:
+//   covered by h (tile alpha != 0)  -> state = h's per-pixel class of render/evidence.hpp:
+//                                      NoDepth, Inlier (with its colour value f_C), Occluded, Conflict;
+//                                      ordered by h's rendered depth D_h(i) (ties by hypothesis index)
+//   not covered, but near h          -> state Near (no depth order; after the covered entries, by index).
+//     near: D_obs(i) > 0 and the observed point P(i) lies in h's oriented box grown by clutter_margin_m,
+//     in float exactly as near_box_contains() writes it (the GPU uses the same operations, no fused
+//     multiply-add), with P(i) = (((u - cx) * inv_fx) * z, ((v - cy) * inv_fy) * z, z), inv_f = float(1 / f).
+//   otherwise no entry.
+// A cell holds the number of its pixels and, per entry, the sums of the colour values over them (integers: hue
+// terms 128 - d_hue8, intensity terms 255 - |dI8|, as in evidence.hpp), so all sums are exact and the GPU path
+// (render/gpu_scorer, shaders/compose.comp) and this CPU reference give identical cells.
+//
+// GPU path: pixels with a single entry are not listed; their cells are the hypothesis's evidence counters minus
+// its entries in multi-entry pixels (plus one counter of single Near pixels). Multi-entry pixels come back as
+// compact records and are reduced into cells here (build_cells_from_records).
+#include <cstdint>
+#include <string>
+#include <unordered_map>
+#include <vector>
+
+#include "core/hypothesis.hpp"
+#include "render/evidence.hpp"
+#include "render/observed.hpp"
+#include "render/renderer.hpp"
+
+namespace hvs {
+
+struct ComposeParams {
+  /// An observed point within this distance of a hypothesis's oriented box is "near" it: unexplained near
+  /// points are the clutter term of the scene score [m].
+  float clutter_margin_m = 0.01f;
+  /// Largest number of multi-entry words the GPU may return per frame (buffer bound, grows on demand up to this).
+  uint32_t max_record_words = 64u << 20;
+  uint32_t initial_record_words = 1u << 20;  ///< first size of that buffer (it grows when a page needs more)
+
+  Status validate() const;  ///< the message names the field
+};
+
+enum class PixelState : uint8_t { NoDepth = 0, Inlier = 1, Occluded = 2, Conflict = 3, Near = 4 };
+const char* state_name(PixelState s);
+
+/// A hypothesis's part in a cell.
+struct CellEntry {
+  int32_t hyp = -1;            ///< index into the request's hypotheses
+  PixelState state = PixelState::NoDepth;
+  uint64_t hue_sum = 0;        ///< sum over the cell's pixels judged by hue of (128 - d_hue8)
+  uint64_t gray_sum = 0;       ///< sum over the pixels judged by intensity of (255 - |dI8|)
+  bool operator==(const CellEntry&) const = default;
+};
+
+struct Cell {
+  uint32_t pixels = 0;   ///< grid pixels in the cell
+  uint32_t first = 0;    ///< entries [first, first + count) of SceneCells::entries
+  uint32_t count = 0;
+};
+
+struct SceneCells {
+  int stride = 1;                     ///< grid of the observed frame the cells were measured on
+  int hypotheses = 0;                 ///< size of the request
+  std::vector<uint8_t> photometric;   ///< per hypothesis: f_C from colour (else f_C = 1)
+  std::vector<Cell> cells;            ///< sorted by their entry keys (canonical: equal inputs, equal cells)
+  std::vector<CellEntry> entries;
+
+  /// f_D * f_C summed over the cell's pixels for an Inlier entry of hypothesis `hyp`.
+  double inlier_value(const Cell& c, const CellEntry& e) const {
+    return photometric[e.hyp] ? e.hue_sum / 128.0 + e.gray_sum / 255.0 : static_cast<double>(c.pixels);
+  }
+};
+
+/// Per-hypothesis evidence and the frame's scene cells, measured together.
+struct SceneEvidence {
+  std::vector<HypothesisEvidence> evidence;
+  SceneCells cells;
+};
+
+/// Hypothesis h's box for the near test, in float (camera frame): p in box iff |rows . (p - centre)| <= half.
+struct NearBox {
+  float rows[3][3];   ///< box axes as rows (R_cam_box transposed)
+  float centre[3];    ///< [m]
+  float half[3];      ///< half extents + margin [m]
+};
+NearBox make_near_box(const RenderModel& model, const Pose& T_cam_model, float margin_m);
+bool near_box_contains(const NearBox& b, const float p[3]);
+/// The observed point at grid pixel (u, v) with depth z, in the float order of the header.
+void observed_point(const Camera& grid_camera, int u, int v, float z, float out[3]);
+
+/// Accumulates pixels into canonical cells.
+class CellBuilder {
+ public:
+  struct PixelEntry {
+    int32_t hyp;
+    PixelState state;
+    float depth;        ///< rendered depth (covered states), ignored for Near
+    uint32_t hue = 0;   ///< this pixel's 128 - d_hue8, when judged by hue
+    uint32_t gray = 0;  ///< this pixel's 255 - |dI8|, when judged by intensity
+  };
+  /// One pixel's entries in any order (sorted here: covered by (depth, hyp), then Near by hyp).
+  void add_pixel(std::vector<PixelEntry>& entries);
+  /// Adds a whole single-entry cell (count pixels with the given sums); ignored when count is 0.
+  void add_single(int32_t hyp, PixelState state, uint32_t pixels, uint64_t hue_sum, uint64_t gray_sum);
+  SceneCells finish(int stride, std::vector<uint8_t> photometric);
+
+ private:
+  struct Acc {
+    uint32_t pixels = 0;
+    std::vector<CellEntry> entries;
+  };
+  Acc& cell_for(const std::vector<PixelEntry>& sorted);
+  std::vector<Acc> cells_;
+  std::unordered_map<std::string, uint32_t> index_;  ///< key: the (hyp, state) sequence, packed
+  std::string key_;                                  ///< scratch
+};
+
+/// CPU classification of grid pixel (u, v) for hypothesis `hyp` (its tile and near box): false when the pixel has
+/// no entry for it. d_obs and p are the observed depth and point there (observed_point).
+bool pixel_entry(const ObservedFrame& obs, const TileRender& tile, const NearBox& box, int hyp, bool photometric,
+                 uint32_t min_sat8, const EvidenceParams& evidence, int u, int v, float d_obs, const float p[3],
+                 CellBuilder::PixelEntry& entry);
+
+/// CPU reference: the cells of `hyps` from their tiles (any renderer, one tile per hypothesis in request order)
+/// against `observed`, every pixel composed here.
+Result<SceneCells> build_cells(const ObservedFrame& observed, const std::vector<TileRender>& tiles,
+                               const std::vector<Hypothesis>& hyps, const RenderModelLibrary& models,
+                               const EvidenceParams& evidence, const ComposeParams& compose);
+
+/// The GPU path's reduction: single-entry cells from the evidence counters minus the multi-entry records, the
+/// rest from the records. Record layout (32-bit words): pixel index, n, then per entry
+/// (hyp | state << 24 | kind << 28, value, depth bits), kind 0 = no colour value, 1 = hue, 2 = intensity.
+Result<SceneCells> build_cells_from_records(int stride, const std::vector<HypothesisEvidence>& evidence,
+                                            const std::vector<uint32_t>& near_single_px,
+                                            const uint32_t* records, size_t words);
+
+}  // namespace hvs

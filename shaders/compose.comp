@@ -1,0 +1,132 @@
+#version 450
+// Scene composition (render/scene_cells.hpp): for every pixel of the observed grid, the hypotheses of the
+// atlas page whose tiles could show there -- covered (with their per-pixel class and colour value) or "near"
+// (an uncovered pixel whose observed point lies in the hypothesis's grown box). Pixels with two or more entries
+// are written as compact records (the host orders them by depth and reduces them into cells); pixels with one
+// Near entry are counted per tile; single covered pixels are already in the evidence counters.
+layout(local_size_x = 8, local_size_y = 8) in;
+
+layout(set = 0, binding = 0, r32f) uniform readonly image2D atlas_depth;
+layout(set = 0, binding = 1, rgba8) uniform readonly image2D atlas_hsv;
+layout(std430, set = 0, binding = 2) readonly buffer ObsDepth { float obs_depth[]; };
+layout(std430, set = 0, binding = 3) readonly buffer ObsHsv { uint obs_hsv[]; };  // h | s<<8 | i<<16 | valid<<24
+struct Tile {
+  ivec4 atlas_roi;  // atlas x, y, frame u0, v0
+  ivec4 size;       // w, h, photometric, hypothesis index
+  vec4 r0, r1, r2;  // box axes as rows (xyz), box centre component (w), camera frame [m]
+  vec4 half_;       // half extents + clutter margin [m]
+};
+layout(std430, set = 0, binding = 4) readonly buffer Tiles { Tile tiles[]; };
+// offsets[0..bins] into the same array, then the tile indices of each bin
+layout(std430, set = 0, binding = 5) readonly buffer Bins { uint bins[]; };
+layout(std430, set = 0, binding = 6) buffer Records { uint records[]; };
+// used words (all requested, even past the capacity), then one single-Near counter per tile
+layout(std430, set = 0, binding = 7) buffer Control { uint used; uint near_single[]; };
+
+layout(push_constant) uniform Push {
+  int frame_w, frame_h;
+  float th;
+  uint min_sat8;
+  float th_per_m2;
+  int bin_size, bins_x;
+  uint capacity;  // words in Records
+  float cx, cy, inv_fx, inv_fy;
+} pc;
+
+float depth_tolerance(float z) {
+  precise float q = (pc.th_per_m2 * z) * z;
+  return q > pc.th ? q : pc.th;
+}
+
+uvec4 load_hsv8(ivec2 p) { return uvec4(round(imageLoad(atlas_hsv, p) * 255.0)); }
+
+// render/scene_cells.cpp near_box_contains(), the same operations in the same order.
+bool near_box(Tile T, vec3 p) {
+  precise vec3 d = p - vec3(T.r0.w, T.r1.w, T.r2.w);
+  precise float q0 = (T.r0.x * d.x + T.r0.y * d.y) + T.r0.z * d.z;
+  precise float q1 = (T.r1.x * d.x + T.r1.y * d.y) + T.r1.z * d.z;
+  precise float q2 = (T.r2.x * d.x + T.r2.y * d.y) + T.r2.z * d.z;
+  return abs(q0) <= T.half_.x && abs(q1) <= T.half_.y && abs(q2) <= T.half_.z;
+}
+
+void main() {
+  const ivec2 p = ivec2(gl_GlobalInvocationID.xy);
+  if (p.x >= pc.frame_w || p.y >= pc.frame_h) return;
+  const uint bin = uint(p.y / pc.bin_size) * uint(pc.bins_x) + uint(p.x / pc.bin_size);
+  const uint b0 = bins[bin], b1 = bins[bin + 1u];
+  if (b0 == b1) return;
+  const int fi = p.y * pc.frame_w + p.x;
+  const float dobs = obs_depth[fi];
+  precise float px = (float(p.x) - pc.cx) * pc.inv_fx;
+  precise float py = (float(p.y) - pc.cy) * pc.inv_fy;
+  precise vec3 P = vec3(px * dobs, py * dobs, dobs);
+
+  uint n = 0u, last = 0u;
+  bool last_near = false;
+  for (uint k = b0; k < b1; ++k) {
+    const uint t = bins[k];
+    const ivec2 l = p - tiles[t].atlas_roi.zw;
+    if (l.x < 0 || l.y < 0 || l.x >= tiles[t].size.x || l.y >= tiles[t].size.y) continue;
+    const ivec2 ap = tiles[t].atlas_roi.xy + l;
+    if (load_hsv8(ap).a != 0u) {
+      ++n, last = t, last_near = false;
+    } else if (dobs > 0.0 && near_box(tiles[t], P)) {
+      ++n, last = t, last_near = true;
+    }
+  }
+  if (n == 0u) return;
+  if (n == 1u) {
+    if (last_near) atomicAdd(near_single[last], 1u);
+    return;
+  }
+  const uint need = 2u + 3u * n;
+  const uint off = atomicAdd(used, need);
+  if (off + need > pc.capacity) return;  // the host sees used > capacity, grows the buffer and runs again
+  records[off] = uint(fi);
+  records[off + 1u] = n;
+  uint w = off + 2u;
+  const uint o = obs_hsv[fi];
+  const uint oh = o & 255u, os = (o >> 8) & 255u, oi = (o >> 16) & 255u;
+  for (uint k = b0; k < b1; ++k) {
+    const uint t = bins[k];
+    const Tile T = tiles[t];
+    const ivec2 l = p - T.atlas_roi.zw;
+    if (l.x < 0 || l.y < 0 || l.x >= T.size.x || l.y >= T.size.y) continue;
+    const ivec2 ap = T.atlas_roi.xy + l;
+    const uvec4 r = load_hsv8(ap);
+    const uint hyp = uint(T.size.w);
+    if (r.a == 0u) {
+      if (dobs > 0.0 && near_box(T, P)) {
+        records[w] = hyp | (4u << 24);
+        records[w + 1u] = 0u;
+        records[w + 2u] = 0u;
+        w += 3u;
+      }
+      continue;
+    }
+    const float dh = imageLoad(atlas_depth, ap).r;
+    uint state = 0u, kind = 0u, value = 0u;  // NoDepth
+    if (dobs != 0.0) {
+      const float diff = dobs - dh;
+      if (abs(diff) < depth_tolerance(dh)) {
+        state = 1u;
+        if (T.size.z != 0) {
+          if (os >= pc.min_sat8 && r.g >= pc.min_sat8) {
+            const int d = abs(int(oh) - int(r.r));
+            kind = 1u;
+            value = uint(128 - min(d, 256 - d));
+          } else {
+            kind = 2u;
+            value = uint(255 - abs(int(oi) - int(r.b)));
+          }
+        }
+      } else {
+        state = diff < 0.0 ? 2u : 3u;
+      }
+    }
+    records[w] = hyp | (state << 24) | (kind << 28);
+    records[w + 1u] = value;
+    records[w + 2u] = floatBitsToUint(dh);
+    w += 3u;
+  }
+}

@@ -1,0 +1,179 @@
+// Scene composition on the GPU (shaders/compose.comp via GpuScorer::score_scene) against the CPU reference
+// build_cells on the GPU's own tiles: identical cells (exact integer sums), on the real YCB-Video frame with
+// decoys at full resolution and on a grid of stride 2, across several atlas pages, with a record buffer that
+// has to grow; and the same best scene from the GPU and the CPU backends.
+#include <gmock/gmock.h>
+#include <gtest/gtest.h>
+
+#include "render/cpu_renderer.hpp"
+#include "render/gpu_scorer.hpp"
+#include "tests/support/test_models.hpp"
+#include "tests/support/bop_scene.hpp"
+#include "tests/support/vulkan_test.hpp"
+#include "verify/gpu_backend.hpp"
+
+namespace hvs {
+namespace {
+
+class GpuSceneTest : public test::VulkanTest {
+ protected:
+  static void SetUpTestSuite() { scene_ = test::Scene::load("ycbv_sample", 2, 2).release(); }
+  static void TearDownTestSuite() { delete scene_; }
+  void release() override { scorer_.reset(); }
+
+  static std::vector<Hypothesis> hypotheses() {
+    std::vector<Hypothesis> hyps;
+    for (const BopGtEntry& g : scene_->gt) hyps.push_back({g.obj_id, g.T_cam_model, 1});
+    for (size_t i = 0; i < scene_->gt.size(); ++i) {
+      const BopGtEntry& g = scene_->gt[i];
+      const Eigen::Vector3d c = scene_->lib.find(g.obj_id)->obb.center;
+      hyps.push_back({g.obj_id, test::along_ray(g.T_cam_model, c, 0.01), 1});
+      hyps.push_back({g.obj_id, test::turned(g.T_cam_model, c, Eigen::Vector3d::UnitZ(), 15), 1});
+      hyps.push_back({scene_->gt[(i + 1) % scene_->gt.size()].obj_id, g.T_cam_model, 1});
+      hyps.push_back({g.obj_id, test::shifted(g.T_cam_model, {0.0, 0.0, -0.2}), 1});  // in front of everything
+    }
+    hyps.push_back({1, test::shifted(scene_->gt[0].T_cam_model, {5.0, 0.0, 0.0}), 1});  // out of view
+    return hyps;
+  }
+
+  /// GPU cells against build_cells on the GPU's tiles; returns the cells.
+  SceneCells compare(int stride, const GpuRendererOptions& options, const ComposeParams& compose) {
+    auto s = GpuScorer::create(*ctx_, scene_->lib, {}, {}, options);
+    EXPECT_TRUE(s.ok()) << s.message();
+    if (!s) return {};
+    scorer_ = std::move(s).value();
+    auto obs = prepare_observed(scene_->frame, stride);
+    EXPECT_TRUE(obs.ok());
+    const auto hyps = hypotheses();
+    auto gpu = scorer_->score_scene(*obs, hyps, compose);
+    EXPECT_TRUE(gpu.ok()) << gpu.message();
+    if (!gpu) return {};
+    auto tiles = scorer_->renderer().render_tiles(obs->camera, hyps);
+    EXPECT_TRUE(tiles.ok());
+    auto ref = build_cells(*obs, *tiles, hyps, scene_->lib, {}, compose);
+    EXPECT_TRUE(ref.ok()) << ref.message();
+    if (!ref) return {};
+    const SceneCells& g = gpu->cells;
+    EXPECT_EQ(g.stride, stride);
+    EXPECT_EQ(g.photometric, ref->photometric);
+    EXPECT_EQ(g.cells.size(), ref->cells.size());
+    EXPECT_EQ(g.entries.size(), ref->entries.size());
+    if (g.cells.size() == ref->cells.size() && g.entries.size() == ref->entries.size()) {
+      for (size_t c = 0; c < g.cells.size(); ++c) {
+        EXPECT_EQ(g.cells[c].pixels, ref->cells[c].pixels) << "cell " << c;
+        EXPECT_EQ(g.cells[c].count, ref->cells[c].count) << "cell " << c;
+      }
+      EXPECT_TRUE(g.entries == ref->entries);
+    }
+    size_t multi = 0;
+    for (const Cell& c : g.cells) multi += c.count > 1;
+    EXPECT_GT(multi, 20u) << "the comparison must cover overlapping hypotheses";
+    return g;
+  }
+
+  static test::Scene* scene_;
+  std::unique_ptr<GpuScorer> scorer_;
+};
+test::Scene* GpuSceneTest::scene_ = nullptr;
+
+TEST_F(GpuSceneTest, CellsEqualTheCpuReferenceAtFullResolution) { compare(1, {}, {}); }
+
+TEST_F(GpuSceneTest, CellsEqualTheCpuReferenceOnAStrideTwoGridWithAGrowingRecordBuffer) {
+  ComposeParams compose;
+  compose.initial_record_words = 64;  // far too small: the pass must grow it and run again
+  compare(2, {}, compose);
+}
+
+TEST_F(GpuSceneTest, AGroupLargerThanAnAtlasPageIsAClearError) {
+  GpuRendererOptions small;
+  small.atlas_size = 320;  // grown to the 320x240 grid; the 20 overlapping tiles need more than one page
+  auto s = GpuScorer::create(*ctx_, scene_->lib, {}, {}, small);
+  ASSERT_TRUE(s.ok());
+  scorer_ = std::move(s).value();
+  auto obs = prepare_observed(scene_->frame, 2);
+  auto r = scorer_->score_scene(*obs, hypotheses(), {});
+  ASSERT_FALSE(r.ok());
+  EXPECT_THAT(r.message(), ::testing::HasSubstr("does not fit one atlas page"));
+  EXPECT_TRUE(scorer_->score(*obs, hypotheses()).ok());  // plain evidence pages freely
+}
+
+TEST_F(GpuSceneTest, OverlapGroupsStayWholeOnOnePageEachWhenTheAtlasIsSmall) {
+  // Two groups of six overlapping boxes, left and right in a 320x240 frame: twelve ~90-px tiles do not fit one
+  // 320x320 page, six do. Each group must land whole on a page, and the cells must equal the reference.
+  RenderModelLibrary lib;
+  ASSERT_TRUE(lib.add(test::make_box(1, 0.05, 0.05, 0.05, {220, 120, 30, 255})).ok());
+  ASSERT_TRUE(lib.add(test::make_quad(9, 1.0)).ok());
+  const Camera cam{300, 300, 160, 120, 320, 240};
+  auto pose = [](double x, double dy, double yaw) {
+    Pose p;
+    p.R = Eigen::AngleAxisd(yaw, Eigen::Vector3d::UnitY()).toRotationMatrix();
+    p.t = {x, dy, 0.42};
+    return p;
+  };
+  std::vector<Hypothesis> truth = {{1, pose(-0.16, 0, 0.3), 1}, {1, pose(0.16, 0, -0.3), 1}};
+  truth.push_back({9, pose(0, 0, 0), 1});
+  truth.back().T_cam_model.t.z() = 0.9;
+  auto full = CpuRenderer(lib).render_full(cam, truth);
+  ASSERT_TRUE(full.ok());
+  Frame frame{cam, full->depth, ColorImage(cam.width, cam.height)};
+  for (size_t i = 0; i < full->color.data.size(); ++i)
+    frame.color.data[i] = {full->color.data[i].r, full->color.data[i].g, full->color.data[i].b};
+  std::vector<Hypothesis> hyps;
+  for (double x : {-0.16, 0.16})
+    for (int k = 0; k < 6; ++k) hyps.push_back({1, pose(x, 0.004 * k, (x < 0 ? 0.3 : -0.3) + 0.05 * k), 1});
+  GpuRendererOptions small;
+  small.atlas_size = 320;
+  auto s = GpuScorer::create(*ctx_, lib, {}, {}, small);
+  ASSERT_TRUE(s.ok());
+  scorer_ = std::move(s).value();
+  auto obs = prepare_observed(frame, 1);
+  ASSERT_TRUE(obs.ok());
+  auto gpu = scorer_->score_scene(*obs, hyps, {});
+  ASSERT_TRUE(gpu.ok()) << gpu.message();
+  EXPECT_EQ(scorer_->last_stats().pages, 2);
+  auto tiles = scorer_->renderer().render_tiles(obs->camera, hyps);
+  ASSERT_TRUE(tiles.ok());
+  auto ref = build_cells(*obs, *tiles, hyps, lib, {}, {});
+  ASSERT_TRUE(ref.ok());
+  ASSERT_EQ(gpu->cells.cells.size(), ref->cells.size());
+  EXPECT_TRUE(gpu->cells.entries == ref->entries);
+  size_t multi = 0;
+  for (const Cell& c : gpu->cells.cells) multi += c.count > 1;
+  EXPECT_GT(multi, 20u);
+}
+
+TEST_F(GpuSceneTest, RecordsBeyondTheLimitAreAClearError) {
+  auto s = GpuScorer::create(*ctx_, scene_->lib);
+  ASSERT_TRUE(s.ok());
+  scorer_ = std::move(s).value();
+  auto obs = prepare_observed(scene_->frame, 1);
+  ComposeParams compose;
+  compose.max_record_words = 1024;
+  compose.initial_record_words = 64;
+  auto r = scorer_->score_scene(*obs, hypotheses(), compose);
+  ASSERT_FALSE(r.ok());
+  EXPECT_THAT(r.message(), ::testing::HasSubstr("max_record_words"));
+  // and the scorer still works afterwards
+  EXPECT_TRUE(scorer_->score_scene(*obs, hypotheses(), {}).ok());
+}
+
+TEST_F(GpuSceneTest, GpuAndCpuBackendsFindTheSameBestScene) {
+  const VerifyParams params;
+  auto gpu = make_gpu_backend(*ctx_, scene_->lib, {}, params.evidence);
+  ASSERT_TRUE(gpu.ok()) << gpu.message();
+  auto cpu = make_cpu_backend(scene_->lib, {}, params.evidence);
+  const auto hyps = hypotheses();
+  auto a = verify_scene(**gpu, scene_->lib, scene_->frame, hyps, params, {}, {});
+  auto b = verify_scene(*cpu, scene_->lib, scene_->frame, hyps, params, {}, {});
+  ASSERT_TRUE(a.ok()) << a.message();
+  ASSERT_TRUE(b.ok()) << b.message();
+  std::vector<uint8_t> gt(hyps.size(), 0);
+  for (size_t i = 0; i < scene_->gt.size(); ++i) gt[i] = 1;
+  EXPECT_EQ(a->search.in, gt);
+  EXPECT_EQ(b->search.in, gt);
+  EXPECT_GT(a->search.score, 0);
+  gpu->reset();
+}
+
+}  // namespace
+}  // namespace hvs

@@ -1,0 +1,352 @@
+// Scene hypotheses (verify/scene.hpp, verify/search.hpp) with the CPU backend: the cell evaluation against the
+// pixel-by-pixel reference, duplicates, interpenetration, pseudo-surfaces, hidden objects, the support plane,
+// the searches against the exact optimum, and the four-object YCB-Video frame with decoys.
+#include <gmock/gmock.h>
+#include <gtest/gtest.h>
+
+#include <random>
+
+#include "render/cpu_renderer.hpp"
+#include "tests/support/bop_scene.hpp"
+#include "tests/support/test_models.hpp"
+#include "verify/verifier.hpp"
+
+namespace hvs {
+namespace {
+
+const Camera kCam{300, 300, 160, 120, 320, 240};
+
+Pose at(double x, double y, double z, double yaw_deg = 0) {
+  Pose p;
+  p.R = Eigen::AngleAxisd(yaw_deg * M_PI / 180, Eigen::Vector3d::UnitY()).toRotationMatrix();
+  p.t = {x, y, z};
+  return p;
+}
+
+/// A synthetic scene: `truth` rendered over a grey wall at 0.9 m is the observed frame.
+struct Synthetic {
+  RenderModelLibrary lib;
+  Frame frame;
+
+  Synthetic() {
+    for (const Model& m : {test::make_box(1, 0.05, 0.05, 0.05, {220, 120, 30, 255}),
+                           test::make_box(2, 0.12, 0.04, 0.04, {40, 160, 60, 255}),
+                           test::make_box(3, 0.07, 0.04, 0.04, {40, 160, 60, 255}),
+                           test::make_quad(9, 1.0, {128, 128, 128, 255})})
+      EXPECT_TRUE(lib.add(m).ok());
+  }
+
+  void observe(std::vector<Hypothesis> truth) {
+    truth.push_back({9, at(0, 0, 0.9), 1});
+    auto full = CpuRenderer(lib).render_full(kCam, truth);
+    ASSERT_TRUE(full.ok()) << full.message();
+    frame.camera = kCam;
+    frame.depth = full->depth;
+    frame.color = ColorImage(kCam.width, kCam.height);
+    for (size_t i = 0; i < full->color.data.size(); ++i) {
+      const Rgba8 c = full->color.data[i];
+      frame.color.data[i] = {c.r, c.g, c.b};
+    }
+  }
+
+  Result<SceneVerification> verify(const std::vector<Hypothesis>& hyps, const SceneParams& scene = {},
+                                   const SearchParams& search = {}) {
+    const VerifyParams params;
+    auto backend = make_cpu_backend(lib, RenderParams{}, params.evidence);
+    return verify_scene(*backend, lib, frame, hyps, params, scene, search);
+  }
+};
+
+/// Result of request index i.
+const HypothesisResult& result(const SceneVerification& v, int i) {
+  for (const HypothesisResult& r : v.results)
+    if (r.index == i) return r;
+  throw std::runtime_error("no result " + std::to_string(i));
+}
+
+std::vector<int> members(const SceneVerification& v) {
+  std::vector<int> out;
+  for (size_t i = 0; i < v.search.in.size(); ++i)
+    if (v.search.in[i]) out.push_back(static_cast<int>(i));
+  return out;
+}
+
+double score_of(const SceneProblem& pb, std::vector<int> set) {
+  std::vector<uint8_t> in(pb.hypotheses, 0);
+  for (int h : set) in[h] = 1;
+  return evaluate_scene(pb, in).score(pb.params);
+}
+
+TEST(SceneScore, CellsEqualThePixelByPixelReferenceOnEverySubset) {
+  Synthetic s;
+  s.observe({{1, at(-0.06, 0.0, 0.5, 20), 1}, {2, at(0.08, 0.05, 0.6), 1}, {1, at(0.02, -0.03, 0.7), 1}});
+  // Truth, a duplicate, a hidden one, an interpenetrating one, a wrong one, a non-candidate (search_all below).
+  const std::vector<Hypothesis> hyps = {{1, at(-0.06, 0.0, 0.5, 20), 1},  {1, at(-0.058, 0.0, 0.5, 20), 1},
+                                        {2, at(0.08, 0.05, 0.6), 1},      {1, at(0.02, -0.03, 0.7), 1},
+                                        {3, at(0.0, 0.05, 0.6), 1},       {1, at(0.1, -0.1, 0.4, 45), 1},
+                                        {2, at(-0.05, 0.02, 0.55, 30), 1}};
+  const VerifyParams params;
+  SceneParams scene;
+  scene.candidates_must_pass = false;
+  auto obs = prepare_observed(s.frame);
+  ASSERT_TRUE(obs.ok());
+  CpuRenderer renderer(s.lib);
+  auto tiles = renderer.render_tiles(obs->camera, hyps);
+  ASSERT_TRUE(tiles.ok());
+  auto cells = build_cells(*obs, *tiles, hyps, s.lib, params.evidence, scene.compose);
+  ASSERT_TRUE(cells.ok()) << cells.message();
+  EXPECT_GT(cells->cells.size(), 10u);
+  std::vector<uint32_t> rendered(hyps.size(), 1000);
+  auto pb = make_scene_problem(*cells, hyps, s.lib, std::vector<uint8_t>(hyps.size(), 1), rendered, scene,
+                               std::nullopt);
+  ASSERT_TRUE(pb.ok()) << pb.message();
+  ASSERT_FALSE(pb->collisions.empty());
+  int nonzero_dup = 0, nonzero_clutter = 0;
+  for (uint32_t mask = 0; mask < (1u << hyps.size()); ++mask) {
+    std::vector<uint8_t> in(hyps.size());
+    for (size_t k = 0; k < hyps.size(); ++k) in[k] = (mask >> k) & 1u;
+    const SceneTerms a = evaluate_scene(*pb, in);
+    const SceneTerms b = compose_reference(*obs, *tiles, hyps, s.lib, params.evidence, *pb, in);
+    SCOPED_TRACE("subset " + std::to_string(mask));
+    EXPECT_NEAR(a.explained, b.explained, 1e-6 * std::max(1.0, b.explained));
+    EXPECT_EQ(a.conflict, b.conflict);
+    EXPECT_EQ(a.clutter, b.clutter);
+    EXPECT_EQ(a.duplicity, b.duplicity);
+    EXPECT_EQ(a.consistent, b.consistent);
+    nonzero_dup += a.duplicity > 0;
+    nonzero_clutter += a.clutter > 0;
+  }
+  EXPECT_GT(nonzero_dup, 10);  // the terms were exercised, not only zeros
+  EXPECT_GT(nonzero_clutter, 10);
+}
+
+TEST(SceneSearch, OfTwoNearIdenticalHypothesesExactlyOneIsKept) {
+  Synthetic s;
+  s.observe({{1, at(0.0, 0.0, 0.5, 20), 1}});
+  auto v = s.verify({{1, at(0.0, 0.0, 0.5, 20), 1}, {1, at(0.0, 0.002, 0.5, 20), 1}});
+  ASSERT_TRUE(v.ok()) << v.message();
+  EXPECT_TRUE(result(*v, 0).passed_alone);
+  EXPECT_TRUE(result(*v, 1).passed_alone);
+  EXPECT_EQ(members(*v).size(), 1u);
+  const HypothesisResult& dropped = result(*v, members(*v)[0] == 0 ? 1 : 0);
+  EXPECT_FALSE(dropped.verdict.accepted);
+  EXPECT_THAT(dropped.verdict.reason, ::testing::AnyOf(RejectReason::Collision, RejectReason::NotInBestScene));
+}
+
+TEST(SceneSearch, DuplicatesThatDoNotCollideAreRemovedByTheDuplicityTerm) {
+  Synthetic s;
+  s.observe({{1, at(0.0, 0.0, 0.5, 20), 1}});
+  SceneParams scene;
+  scene.box_shrink = 0.01;  // boxes shrunk to points: the two cannot collide, only D(X) separates them
+  auto v = s.verify({{1, at(0.0, 0.0, 0.5, 20), 1}, {1, at(0.0, 0.003, 0.5, 20), 1}}, scene);
+  ASSERT_TRUE(v.ok()) << v.message();
+  EXPECT_TRUE(v->problem.collisions.empty());
+  ASSERT_EQ(members(*v).size(), 1u);
+  EXPECT_EQ(result(*v, members(*v)[0] == 0 ? 1 : 0).verdict.reason, RejectReason::NotInBestScene);
+  EXPECT_LT(score_of(v->problem, {0, 1}), score_of(v->problem, {members(*v)[0]}));
+}
+
+TEST(SceneSearch, InterpenetratingHypothesesAreNeverBothKept) {
+  // One long box observed; two shorter boxes explain its two halves, overlapping in the middle. Each alone is
+  // a good explanation and together they would explain more, but they pass through each other.
+  Synthetic s;
+  s.observe({{2, at(0.0, 0.0, 0.5), 1}});
+  const std::vector<Hypothesis> hyps = {{3, at(-0.05, 0.0, 0.5), 1}, {3, at(0.05, 0.0, 0.5), 1}};
+  for (SearchMethod m : {SearchMethod::Exhaustive, SearchMethod::Greedy, SearchMethod::Genetic}) {
+    SCOPED_TRACE(search_name(m));
+    SearchParams search;
+    search.method = m;
+    auto v = s.verify(hyps, {}, search);
+    ASSERT_TRUE(v.ok()) << v.message();
+    EXPECT_TRUE(result(*v, 0).passed_alone);
+    EXPECT_TRUE(result(*v, 1).passed_alone);
+    ASSERT_EQ(v->problem.collisions.size(), 1u);
+    std::vector<uint8_t> both = {1, 1};
+    const SceneTerms t = evaluate_scene(v->problem, both);
+    EXPECT_FALSE(t.consistent);
+    EXPECT_GT(t.bracket(v->problem.params), score_of(v->problem, {0}));  // only P(X) stops the pair
+    EXPECT_EQ(members(*v).size(), 1u);
+    const HypothesisResult& dropped = result(*v, members(*v)[0] == 0 ? 1 : 0);
+    EXPECT_EQ(dropped.verdict.reason, RejectReason::Collision) << dropped.verdict.detail;
+    EXPECT_EQ(dropped.marginal, -std::numeric_limits<double>::infinity());
+  }
+}
+
+TEST(SceneSearch, APseudoSurfaceSpanningTwoTouchingObjectsIsRejected) {
+  Synthetic s;
+  s.observe({{1, at(-0.05, 0.0, 0.5), 1}, {1, at(0.05, 0.0, 0.5), 1}});
+  const std::vector<Hypothesis> hyps = {{1, at(0.0, 0.0, 0.5), 1}, {1, at(-0.05, 0.0, 0.5), 1}, {1, at(0.05, 0.0, 0.5), 1}};
+  auto v = s.verify(hyps);
+  ASSERT_TRUE(v.ok()) << v.message();
+  EXPECT_TRUE(result(*v, 0).passed_alone) << result(*v, 0).verdict.detail;  // it fits the front faces alone
+  EXPECT_THAT(members(*v), ::testing::ElementsAre(1, 2));
+  EXPECT_FALSE(result(*v, 0).verdict.accepted);
+  EXPECT_EQ(result(*v, 0).verdict.reason, RejectReason::Collision);
+}
+
+TEST(SceneSearch, AHypothesisHiddenBehindAnAcceptedOneIsNotPenalisedForIt) {
+  Synthetic s;
+  const Hypothesis front{1, at(-0.02, 0.0, 0.42), 1}, back{2, at(0.06, 0.0, 0.6), 1};
+  s.observe({front, back});
+  auto v = s.verify({front, back});
+  ASSERT_TRUE(v.ok()) << v.message();
+  ASSERT_THAT(members(*v), ::testing::ElementsAre(0, 1));
+  const HypothesisEvidence& e = result(*v, 1).evidence;
+  EXPECT_GT(e.occluded_px, e.rendered_px / 5) << "the back box must be substantially hidden for this test";
+  // Its marginal contribution is what it explains where it is seen, whether the front box is in X or not.
+  const double alone = score_of(v->problem, {1});
+  EXPECT_NEAR(result(*v, 1).marginal, score_of(v->problem, {0, 1}) - score_of(v->problem, {0}), 1e-6);
+  EXPECT_GT(result(*v, 1).marginal, 0.95 * alone);
+  EXPECT_GT(alone, 0.8 * e.inlier_px);
+}
+
+TEST(SceneSearch, SupportPlaneExcludesSinkingHypothesesAndPenalisesUnsupportedFloaters) {
+  Synthetic s;
+  // Camera looks at a floor: the wall quad turned into a floor plane below the boxes is simpler to state as a
+  // plane directly; the boxes' bottoms are at y = 0.05 (camera y points down, so "up" is -y).
+  s.observe({{1, at(0.0, 0.0, 0.5), 1}});
+  SceneParams scene;
+  scene.support = SupportPlane{Eigen::Vector3d(0, -1, 0), 0.05};  // plane y = 0.05, normal up (-y)
+  auto v = s.verify({{1, at(0.0, 0.0, 0.5), 1}, {1, at(0.0, 0.03, 0.5), 1}}, scene);
+  ASSERT_TRUE(v.ok()) << v.message();
+  EXPECT_TRUE(v->problem.candidate[0]);
+  EXPECT_FALSE(v->problem.candidate[1]);  // 3 cm into the floor
+  if (result(*v, 1).passed_alone) {
+    EXPECT_EQ(result(*v, 1).verdict.reason, RejectReason::BelowSupport);
+  }
+  // Observed 5 cm above the plane with nothing below: floating, its cost is its rendered area times the weight.
+  s.observe({{1, at(0.0, -0.05, 0.5), 1}});
+  auto f = s.verify({{1, at(0.0, -0.05, 0.5), 1}}, scene);
+  ASSERT_TRUE(f.ok());
+  EXPECT_TRUE(f->problem.floating[0]);
+  std::vector<uint8_t> in = {1};
+  EXPECT_GT(evaluate_scene(f->problem, in).floating, 0);
+}
+
+TEST(SceneSearch, EstimatedSupportPlaneOfARealFrame) {
+  auto scene = test::Scene::load("ycbv_sample", 2, 2);
+  auto obs = prepare_observed(scene->frame, 2);
+  ASSERT_TRUE(obs.ok());
+  auto plane = estimate_support_plane(*obs);
+  ASSERT_TRUE(plane.has_value());
+  // The can, the sugar box and the pitcher stand on the table: their lowest vertices lie within 1.5 cm of the
+  // plane; the potted-meat can (obj 9) rests 3 cm up, against the sugar box. Nothing is below the plane.
+  int resting = 0;
+  for (const BopGtEntry& g : scene->gt) {
+    const RenderModel* m = scene->lib.find(g.obj_id);
+    double lo = 1e9;
+    for (const RenderVertex& v : m->levels.front().vertices)
+      lo = std::min(lo, plane->signed_distance(g.T_cam_model * Eigen::Vector3d(v.pos[0], v.pos[1], v.pos[2])));
+    std::printf("  obj %2d lowest point %+.4f m\n", g.obj_id, lo);
+    resting += std::abs(lo) < 0.015;
+    EXPECT_GT(lo, -0.015) << "obj " << g.obj_id;
+  }
+  EXPECT_GE(resting, 3);
+}
+
+// ------------------------------------------------------------------------------------------ real data, search
+
+class YcbvScene : public ::testing::Test {
+ protected:
+  static void SetUpTestSuite() { scene_ = test::Scene::load("ycbv_sample", 2, 2).release(); }
+  static void TearDownTestSuite() { delete scene_; }
+  static test::Scene* scene_;
+
+  /// The four ground-truth poses (indices 0..3) mixed with decoys of each: a copy 1 cm along the viewing ray,
+  /// a copy turned by 15 degrees about the camera's optical axis, and the next object's model placed at its pose.
+  static std::vector<Hypothesis> hypotheses() {
+    std::vector<Hypothesis> hyps;
+    for (const BopGtEntry& g : scene_->gt) hyps.push_back({g.obj_id, g.T_cam_model, 1});
+    for (size_t i = 0; i < scene_->gt.size(); ++i) {
+      const BopGtEntry& g = scene_->gt[i];
+      const Eigen::Vector3d c = scene_->lib.find(g.obj_id)->obb.center;
+      hyps.push_back({g.obj_id, test::along_ray(g.T_cam_model, c, 0.01), 1});
+      hyps.push_back({g.obj_id, test::turned(g.T_cam_model, c, Eigen::Vector3d::UnitZ(), 15), 1});
+      hyps.push_back({scene_->gt[(i + 1) % scene_->gt.size()].obj_id, g.T_cam_model, 1});
+    }
+    return hyps;
+  }
+};
+test::Scene* YcbvScene::scene_ = nullptr;
+
+TEST_F(YcbvScene, GroundTruthMixedWithDecoysComesOutAsTheBestScene) {
+  ASSERT_EQ(scene_->gt.size(), 4u);
+  const auto hyps = hypotheses();
+  const VerifyParams params;
+  auto backend = make_cpu_backend(scene_->lib, RenderParams{}, params.evidence);
+  auto v = verify_scene(*backend, scene_->lib, scene_->frame, hyps, params, {}, {});
+  ASSERT_TRUE(v.ok()) << v.message();
+  int passed_alone = 0;
+  for (const HypothesisResult& r : v->results) {
+    std::printf("  hyp %2d obj %2d alone %-20s scene %-18s marginal %9.1f %s\n", r.index, r.hypothesis.model_id,
+                r.passed_alone ? "accepted" : "rejected", reason_name(r.verdict.reason), r.marginal,
+                r.verdict.detail.c_str());
+    passed_alone += r.passed_alone;
+  }
+  EXPECT_GT(passed_alone, 4) << "some decoys must pass on their own for the scene search to matter";
+  EXPECT_THAT(members(*v), ::testing::ElementsAre(0, 1, 2, 3));
+  for (int i = 0; i < 4; ++i) EXPECT_GT(result(*v, i).marginal, 0);
+  EXPECT_GT(v->search.score, 0);
+
+  // With the support plane estimated from the frame the answer is the same: the potted-meat can, 3 cm above
+  // the table, is carried by the sugar box.
+  SceneParams with_support;
+  with_support.estimate_support = true;
+  auto s = verify_scene(*backend, scene_->lib, scene_->frame, hyps, params, with_support, {});
+  ASSERT_TRUE(s.ok()) << s.message();
+  ASSERT_TRUE(s->problem.support.has_value());
+  EXPECT_THAT(members(*s), ::testing::ElementsAre(0, 1, 2, 3));
+  EXPECT_EQ(evaluate_scene(s->problem, s->search.in).floating, 0);
+}
+
+TEST_F(YcbvScene, GreedyAndGeneticSearchesReachTheExactOptimumAndAreDeterministic) {
+  const auto hyps = hypotheses();
+  VerifyParams params;
+  params.pixel_stride = 2;
+  auto backend = make_cpu_backend(scene_->lib, RenderParams{}, params.evidence);
+  SceneParams scene;
+  scene.candidates_must_pass = false;  // every hypothesis takes part: a harder search
+  std::map<SearchMethod, double> best;
+  for (SearchMethod m : {SearchMethod::Exhaustive, SearchMethod::Greedy, SearchMethod::Genetic}) {
+    SearchParams search;
+    search.method = m;
+    auto v = verify_scene(*backend, scene_->lib, scene_->frame, hyps, params, scene, search);
+    ASSERT_TRUE(v.ok()) << v.message();
+    best[m] = v->search.score;
+    for (const GroupStats& g : v->search.groups)
+      std::printf("  %-10s group of %2zu: %8llu evaluations, %.4f s, score %.1f\n", search_name(m), g.members.size(),
+                  static_cast<unsigned long long>(g.evaluations), g.seconds, g.score);
+    std::printf("  cells %zu, entries %zu\n", v->problem.cells.cells.size(), v->problem.cells.entries.size());
+    if (m == SearchMethod::Exhaustive) {
+      for (const GroupStats& g : v->search.groups) EXPECT_TRUE(g.exact);
+    }
+    auto again = verify_scene(*backend, scene_->lib, scene_->frame, hyps, params, scene, search);
+    ASSERT_TRUE(again.ok());
+    EXPECT_EQ(again->search.in, v->search.in) << search_name(m);
+    EXPECT_TRUE(evaluate_scene(v->problem, v->search.in).consistent);
+  }
+  EXPECT_LE(best[SearchMethod::Greedy], best[SearchMethod::Exhaustive] + 1e-6);
+  EXPECT_LE(best[SearchMethod::Genetic], best[SearchMethod::Exhaustive] + 1e-6);
+  EXPECT_GE(best[SearchMethod::Genetic], 0.99 * best[SearchMethod::Exhaustive]);
+  EXPECT_GE(best[SearchMethod::Greedy], 0.99 * best[SearchMethod::Exhaustive]);
+}
+
+TEST(SceneParamsTest, BadParametersAreNamed) {
+  SceneParams p;
+  p.box_shrink = 0;
+  EXPECT_THAT(p.validate().message(), ::testing::HasSubstr("box_shrink"));
+  p = {};
+  p.clutter_weight = -1;
+  EXPECT_THAT(p.validate().message(), ::testing::HasSubstr("clutter_weight"));
+  p = {};
+  p.support = SupportPlane{Eigen::Vector3d(0, 2, 0), 0};
+  EXPECT_THAT(p.validate().message(), ::testing::HasSubstr("unit normal"));
+  SearchParams s;
+  s.max_exhaustive = 40;
+  EXPECT_THAT(s.validate().message(), ::testing::HasSubstr("max_exhaustive"));
+  EXPECT_FALSE(parse_search("annealing").ok());
+  EXPECT_THAT(parse_search("annealing").message(), ::testing::HasSubstr("exhaustive"));
+}
+
+}  // namespace
+}  // namespace hvs

@@ -1,0 +1,84 @@
+// verify_scene: per-hypothesis verdicts, then the scene search (verify/verifier.hpp).
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+
+#include "render/observed.hpp"
+#include "verify/verifier.hpp"
+
+namespace hvs {
+
+Result<SceneVerification> verify_scene(EvidenceBackend& backend, const RenderModelLibrary& models, const Frame& frame,
+                                       const std::vector<Hypothesis>& hyps, const VerifyParams& params,
+                                       const SceneParams& scene, const SearchParams& search) {
+  if (Status s = params.validate(); !s) return s.error();
+  if (Status s = scene.validate(); !s) return s.error();
+  if (Status s = search.validate(); !s) return s.error();
+  auto observed = prepare_observed(frame, params.pixel_stride);
+  if (!observed) return observed.error();
+  auto measured = backend.score_scene(*observed, hyps, scene.compose);
+  if (!measured) return measured.error();
+  if (measured->evidence.size() != hyps.size())
+    return Error{"evidence backend returned " + std::to_string(measured->evidence.size()) + " results for " +
+                 std::to_string(hyps.size()) + " hypotheses"};
+  std::vector<uint32_t> rendered(hyps.size());
+  for (size_t i = 0; i < hyps.size(); ++i) rendered[i] = measured->evidence[i].rendered_px;
+  SceneVerification out;
+  out.results = detail::judge_all(std::move(measured->evidence), hyps, params);
+  std::vector<uint8_t> passed(hyps.size());
+  for (size_t i = 0; i < hyps.size(); ++i) passed[i] = out.results[i].passed_alone;
+
+  std::optional<SupportPlane> support = scene.support;
+  if (!support && scene.estimate_support) support = estimate_support_plane(*observed);
+  auto problem = make_scene_problem(std::move(measured->cells), hyps, models, passed, rendered, scene, support);
+  if (!problem) return problem.error();
+  out.problem = std::move(problem).value();
+  auto found = search_scene(out.problem, search);
+  if (!found) return found.error();
+  out.search = std::move(found).value();
+
+  const SceneProblem& pb = out.problem;
+  for (size_t g = 0; g < pb.groups.size(); ++g)
+    for (int h : pb.groups[g]) out.results[h].group = static_cast<int>(g);
+  for (const Collision& c : pb.collisions) {
+    out.results[c.a].collides_with.push_back(c.b);
+    out.results[c.b].collides_with.push_back(c.a);
+  }
+  char buf[160];
+  for (size_t i = 0; i < hyps.size(); ++i) {
+    HypothesisResult& r = out.results[i];
+    r.marginal = out.search.marginal[i];
+    if (!r.passed_alone) continue;  // keeps its own reason
+    if (out.search.in[i]) continue;  // member of X*
+    r.verdict.accepted = false;
+    if (!pb.candidate[i]) {
+      r.verdict.reason = RejectReason::BelowSupport;
+      r.verdict.detail = pb.excluded_reason[i];
+      continue;
+    }
+    int blocker = -1;
+    for (int o : pb.collides[i])
+      if (out.search.in[o]) {
+        blocker = o;
+        break;
+      }
+    if (blocker >= 0) {
+      r.verdict.reason = RejectReason::Collision;
+      std::snprintf(buf, sizeof buf, "its box intersects that of hypothesis %d of the best scene", blocker);
+    } else {
+      r.verdict.reason = RejectReason::NotInBestScene;
+      std::snprintf(buf, sizeof buf, "adding it changes the scene score by %.0f px", r.marginal);
+    }
+    r.verdict.detail = buf;
+  }
+  // Members first, by descending marginal contribution; then as verify_hypotheses orders.
+  std::stable_sort(out.results.begin(), out.results.end(), [](const HypothesisResult& a, const HypothesisResult& b) {
+    if (a.verdict.accepted != b.verdict.accepted) return a.verdict.accepted;
+    if (a.verdict.accepted) return a.marginal > b.marginal;
+    if (a.passed_alone != b.passed_alone) return a.passed_alone;
+    return a.verdict.score > b.verdict.score;
+  });
+  return out;
+}
+
+}  // namespace hvs
