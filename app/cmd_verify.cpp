@@ -2,6 +2,7 @@
 // hypotheses as a BOP results CSV, a report.json with everything, and optionally overlay pictures.
 #include <algorithm>
 #include <chrono>
+#include <cmath>
 #include <cstdio>
 #include <filesystem>
 #include <map>
@@ -107,15 +108,41 @@ void print_image(const ImageRecord& im, const std::vector<HypothesisResult>& res
                  const std::vector<int>& line_of) {
   int accepted = 0;
   for (const HypothesisResult& r : results) accepted += r.verdict.accepted;
-  std::printf("scene %d image %d: %zu hypotheses, %d accepted, %.3f s\n", im.scene_id, im.im_id, results.size(),
+  std::printf("scene %d image %d: %zu hypotheses, %d accepted, %.3f s", im.scene_id, im.im_id, results.size(),
               accepted, im.time_s);
-  std::printf("  %5s %6s %5s  %-8s %5s  %-20s %s\n", "line", "obj_id", "prior", "verdict", "score", "reason",
-              "detail");
-  for (const HypothesisResult& r : results)
-    std::printf("  %5d %6d %5.2f  %-8s %5.3f  %-20s %s\n", line_of[r.index], r.hypothesis.model_id,
-                r.hypothesis.prior_score, r.verdict.accepted ? "accepted" : "rejected", r.verdict.score,
+  if (im.scene)
+    std::printf("; scene score %.0f px, %zu group(s), %zu collision(s), %llu evaluations in %.4f s", im.scene->score,
+                im.scene->groups.size(), im.scene->collisions.size(),
+                static_cast<unsigned long long>(im.scene->evaluations), im.scene->search_s);
+  std::printf("\n  %5s %6s %5s  %-8s %5s %9s  %-20s %s\n", "line", "obj_id", "prior", "verdict", "score", "marginal",
+              "reason", "detail");
+  for (const HypothesisResult& r : results) {
+    char marginal[32] = "-";
+    if (im.scene && std::isfinite(r.marginal)) std::snprintf(marginal, sizeof marginal, "%.0f", r.marginal);
+    std::printf("  %5d %6d %5.2f  %-8s %5.3f %9s  %-20s %s\n", line_of[r.index], r.hypothesis.model_id,
+                r.hypothesis.prior_score, r.verdict.accepted ? "accepted" : "rejected", r.verdict.score, marginal,
                 r.verdict.accepted ? "-" : reason_name(r.verdict.reason), r.verdict.detail.c_str());
+  }
   std::fflush(stdout);
+}
+
+/// --support: none, estimate, or "nx,ny,nz,d".
+Status parse_support(const std::string& s, SceneParams& p) {
+  if (s == "none") return {};
+  if (s == "estimate") {
+    p.estimate_support = true;
+    return {};
+  }
+  double v[4];
+  char tail = 0;
+  if (std::sscanf(s.c_str(), "%lf,%lf,%lf,%lf%c", &v[0], &v[1], &v[2], &v[3], &tail) != 4)
+    return Error{"--support: expected none, estimate or nx,ny,nz,d (got '" + s + "')"};
+  Eigen::Vector3d n(v[0], v[1], v[2]);
+  if (!n.allFinite() || n.norm() < 1e-9 || !std::isfinite(v[3]))
+    return Error{"--support: the plane normal must be finite and non-zero (got '" + s + "')"};
+  const double len = n.norm();
+  p.support = SupportPlane{n / len, v[3] / len};
+  return {};
 }
 
 }  // namespace
@@ -202,6 +229,20 @@ int run_verify(const VerifyCommandArgs& args) {
     return p;
   }();
   report.params = params;
+  SceneParams scene_params;
+  SearchParams search_params;
+  const bool scene_search = args.search != "none";
+  report.search = args.search;
+  if (scene_search) {
+    auto m = parse_search(args.search);
+    if (!m) return problem({"", 0, -1, -1, m.message()}), finish(0);
+    search_params.method = *m;
+    if (*m == SearchMethod::Greedy || *m == SearchMethod::Genetic) search_params.fallback = *m;
+    scene_params.clutter_weight = args.clutter_weight;
+    if (Status st = parse_support(args.support, scene_params); !st) return problem({"", 0, -1, -1, st.message()}), finish(0);
+  }
+  report.scene_params = scene_params;
+  report.search_params = search_params;
   auto engine = make_engine(args, library, params);
   if (!engine) return problem({"", 0, -1, -1, engine.message()}), finish(0);
   report.device = engine->device;
@@ -239,7 +280,33 @@ int run_verify(const VerifyCommandArgs& args) {
       continue;
     }
     const auto t_verify = Clock::now();
-    auto results = verify_hypotheses(*engine->backend, *frame, hyps, params);
+    Result<std::vector<HypothesisResult>> results = std::vector<HypothesisResult>{};
+    if (scene_search) {
+      auto sv = verify_scene(*engine->backend, library, *frame, hyps, params, scene_params, search_params);
+      if (sv) {
+        SceneRecord rec;
+        rec.score = sv->search.score;
+        rec.terms = sv->search.terms;
+        for (size_t i = 0; i < hyps.size(); ++i)
+          if (sv->search.in[i]) rec.members.push_back(line_of[i]);
+        for (const auto& g : sv->problem.groups) {
+          std::vector<int> lines;
+          for (int h : g) lines.push_back(line_of[h]);
+          rec.groups.push_back(std::move(lines));
+        }
+        for (const Collision& c : sv->problem.collisions) rec.collisions.emplace_back(line_of[c.a], line_of[c.b]);
+        rec.group_stats = sv->search.groups;
+        rec.evaluations = sv->search.evaluations;
+        rec.search_s = sv->search.seconds;
+        rec.support = sv->problem.support;
+        im.scene = std::move(rec);
+        results = std::move(sv->results);
+      } else {
+        results = sv.error();
+      }
+    } else {
+      results = verify_hypotheses(*engine->backend, *frame, hyps, params);
+    }
     im.verify_s = seconds_since(t_verify);
     if (!results) {
       skip(results.message());
@@ -249,12 +316,26 @@ int run_verify(const VerifyCommandArgs& args) {
     im.verified = true;
     ++verified;
     for (const HypothesisResult& r : *results) {
-      im.hypotheses[record_of[r.index]].result = r;
+      HypothesisRecord& rec = im.hypotheses[record_of[r.index]];
+      rec.result = r;
+      rec.scene_search = scene_search;
+      for (int o : r.collides_with) rec.collides_with_lines.push_back(line_of[o]);
+      if (r.verdict.reason == RejectReason::Collision && rec.result)  // name the blocker by its CSV line
+        for (int o : r.collides_with)
+          if (im.scene && std::count(im.scene->members.begin(), im.scene->members.end(), line_of[o])) {
+            rec.result->verdict.detail = "its box intersects that of line " + std::to_string(line_of[o]) +
+                                         ", a member of the best scene";
+            break;
+          }
       if (!r.verdict.accepted) continue;
       BopResultRow row;
       row.scene_id = im.scene_id, row.im_id = im.im_id, row.time = im.time_s, row.line = line_of[r.index];
       row.hypothesis = r.hypothesis;
       row.hypothesis.prior_score = r.verdict.score;
+      if (scene_search) {  // the share of its measured pixels that it alone explains in the best scene
+        const double measured = static_cast<double>(r.evidence.measured_px()) * params.pixel_stride * params.pixel_stride;
+        row.hypothesis.prior_score = measured > 0 ? std::clamp(r.marginal / measured, 0.0, 1.0) : 0.0;
+      }
       accepted_rows.push_back(row);
     }
     if (!args.overlays.empty()) {
@@ -265,6 +346,7 @@ int run_verify(const VerifyCommandArgs& args) {
       im.overlay_s = seconds_since(t_overlay);
     }
     progress.tick();
+    for (HypothesisResult& r : *results) r.verdict.detail = im.hypotheses[record_of[r.index]].result->verdict.detail;
     print_image(im, *results, line_of);
   }
   progress.finish();

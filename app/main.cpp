@@ -32,6 +32,17 @@ int main(int argc, char** argv) {
   v->add_option("--device", verify.device, "Vulkan device name (substring); default $HVS_VK_DEVICE or the best");
   v->add_option("--pixel-stride", verify.pixel_stride, "score every n-th pixel in u and v (n^2 less work; default 1)")
       ->check(CLI::Range(1, 8));
+  v->add_option("--search", verify.search,
+                "scene search: exhaustive (default: exact per group, greedy beyond 20), greedy, ga, or none "
+                "(independent verdicts)")
+      ->check(CLI::IsMember({"none", "exhaustive", "greedy", "ga"}));
+  v->add_option("--support", verify.support,
+                "support plane for the scene search: none (default), estimate (RANSAC on the frame), or nx,ny,nz,d "
+                "in the camera frame [m], normal pointing up");
+  v->add_option("--clutter-weight", verify.clutter_weight,
+                "weight of unexplained observed points near the scene's objects (default 0; the support plane's "
+                "points never count)")
+      ->check(CLI::Range(0.0, 100.0));
   v->add_flag("--no-progress", no_progress, "no progress output");
 
   hvs::app::SynthCommandArgs synth;

@@ -87,6 +87,45 @@ json hypothesis_json(const HypothesisRecord& h) {
     sites.push_back(js);
   }
   j["sites"] = sites;
+  if (h.scene_search) {
+    j["passed_alone"] = h.result->passed_alone;
+    j["in_scene"] = v.accepted;
+    j["marginal"] = num(h.result->marginal);  // null: adding it would make the scene inconsistent
+    j["group"] = h.result->group;
+    j["collides_with_lines"] = h.collides_with_lines;
+  }
+  return j;
+}
+
+json terms_json(const SceneTerms& t) {
+  return {{"explained", num(t.explained)}, {"conflict", num(t.conflict)},   {"clutter", num(t.clutter)},
+          {"duplicity", num(t.duplicity)}, {"floating", num(t.floating)},   {"consistent", t.consistent}};
+}
+
+json scene_json(const SceneRecord& s) {
+  json groups = json::array();
+  for (size_t g = 0; g < s.groups.size(); ++g) {
+    const GroupStats& st = s.group_stats[g];
+    groups.push_back({{"lines", s.groups[g]},
+                      {"method", search_name(st.method)},
+                      {"exact", st.exact},
+                      {"evaluations", st.evaluations},
+                      {"seconds", num(st.seconds)},
+                      {"score", num(st.score)}});
+  }
+  json collisions = json::array();
+  for (const auto& [a, b] : s.collisions) collisions.push_back({a, b});
+  json j = {{"score", num(s.score)},
+            {"terms", terms_json(s.terms)},
+            {"members_lines", s.members},
+            {"groups", groups},
+            {"collisions_lines", collisions},
+            {"search", {{"evaluations", s.evaluations}, {"seconds", num(s.search_s)}}}};
+  if (s.support)
+    j["support_plane"] = {{"normal", {s.support->normal.x(), s.support->normal.y(), s.support->normal.z()}},
+                          {"offset_m", s.support->offset}};
+  else
+    j["support_plane"] = nullptr;
   return j;
 }
 
@@ -106,6 +145,7 @@ json image_json(const ImageRecord& im) {
             {"timing", {{"load_s", num(im.load_s)}, {"verify_s", num(im.verify_s)}, {"overlay_s", num(im.overlay_s)}}}};
   if (!im.error.empty()) j["error"] = im.error;
   if (!im.outputs.empty()) j["outputs"] = im.outputs;
+  if (im.scene) j["scene"] = scene_json(*im.scene);
   j["hypotheses"] = hyps;
   return j;
 }
@@ -151,6 +191,21 @@ Status write_report(const std::string& path, const RunReport& r) {
                     {"backend", r.backend},
                     {"device", r.device},
                     {"params", params_json(r.params)},
+                    {"search", r.search},
+                    {"scene_params",
+                     {{"conflict_weight", r.scene_params.conflict_weight},
+                      {"clutter_weight", r.scene_params.clutter_weight},
+                      {"duplicity_weight", r.scene_params.duplicity_weight},
+                      {"floating_weight", r.scene_params.floating_weight},
+                      {"box_shrink", r.scene_params.box_shrink},
+                      {"box_margin_m", r.scene_params.box_margin_m},
+                      {"clutter_margin_m", f32(r.scene_params.compose.clutter_margin_m)},
+                      {"max_penetration_m", r.scene_params.max_penetration_m},
+                      {"max_float_m", r.scene_params.max_float_m},
+                      {"max_exhaustive", r.search_params.max_exhaustive},
+                      {"fallback", search_name(r.search_params.fallback)},
+                      {"max_evaluations", r.search_params.max_evaluations},
+                      {"seed", r.search_params.seed}}},
                     {"summary",
                      {{"images", r.images.size()},
                       {"images_verified", verified},

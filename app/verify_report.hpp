@@ -15,6 +15,21 @@ struct HypothesisRecord {
   std::optional<HypothesisResult> result;   ///< evidence and verdict, when verified
   std::string error;                        ///< why it was not verified (unknown obj_id, image skipped)
   std::vector<std::string> site_names;      ///< names of the model's correlation sites
+  bool scene_search = false;                ///< the result comes from a scene search
+  std::vector<int> collides_with_lines;     ///< CSV lines of the hypotheses it collides with
+};
+
+/// The scene search of one image (verify_scene), with hypotheses named by their CSV line.
+struct SceneRecord {
+  double score = 0;              ///< Score(X*) [frame px]
+  SceneTerms terms;              ///< of X*
+  std::vector<int> members;      ///< CSV lines of X*
+  std::vector<std::vector<int>> groups;             ///< CSV lines per independent group
+  std::vector<std::pair<int, int>> collisions;      ///< CSV line pairs whose shrunk boxes intersect
+  std::vector<GroupStats> group_stats;              ///< members as CSV lines
+  uint64_t evaluations = 0;
+  double search_s = 0;
+  std::optional<SupportPlane> support;
 };
 
 struct ImageRecord {
@@ -28,6 +43,7 @@ struct ImageRecord {
   double overlay_s = 0;     ///< writing the overlay images [s]
   std::vector<std::string> outputs;  ///< files written for this image (overlays)
   std::vector<HypothesisRecord> hypotheses;  ///< CSV order
+  std::optional<SceneRecord> scene;          ///< with a scene search
 };
 
 /// A problem with an input; `line` > 0 for CSV rows, scene/image >= 0 when known.
@@ -42,6 +58,9 @@ struct ReportError {
 struct RunReport {
   std::string dataset, hypotheses_csv, results_csv, backend, device;
   VerifyParams params;
+  std::string search = "none";
+  SceneParams scene_params;
+  SearchParams search_params;
   std::vector<ImageRecord> images;
   std::vector<ReportError> errors;
   int csv_rows = 0;           ///< data rows in the hypotheses CSV (good and bad)

@@ -24,6 +24,9 @@ struct ComposePush {
   int32_t bin_size, bins_x;
   uint32_t capacity;
   float cx, cy, inv_fx, inv_fy;
+  float plane[4];
+  float plane_tol;
+  int32_t exclude_plane;
 };
 constexpr int kBindings = 8;
 constexpr int kBinSize = 16;                 // grid pixels per bin side
@@ -210,7 +213,10 @@ Status ComposePass::prepare(const ObservedFrame& obs, const std::vector<Placemen
              static_cast<float>(cam.cx),
              static_cast<float>(cam.cy),
              static_cast<float>(1.0 / cam.fx),
-             static_cast<float>(1.0 / cam.fy)};
+             static_cast<float>(1.0 / cam.fy),
+             {compose.plane[0], compose.plane[1], compose.plane[2], compose.plane[3]},
+             compose.plane_tolerance_m,
+             compose.exclude_plane ? 1 : 0};
   im.groups_x = static_cast<uint32_t>((cam.width + 7) / 8);
   im.groups_y = static_cast<uint32_t>((cam.height + 7) / 8);
   im.empty = table.empty();

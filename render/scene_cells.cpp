@@ -43,6 +43,10 @@ Status ComposeParams::validate() const {
   if (!(clutter_margin_m >= 0) || !std::isfinite(clutter_margin_m))
     return Error{"ComposeParams: clutter_margin_m must be finite and >= 0 (got " + std::to_string(clutter_margin_m) +
                  ")"};
+  for (float x : plane)
+    if (!std::isfinite(x)) return Error{"ComposeParams: plane must be finite"};
+  if (!(plane_tolerance_m >= 0) || !std::isfinite(plane_tolerance_m))
+    return Error{"ComposeParams: plane_tolerance_m must be finite and >= 0"};
   if (max_record_words < 1024)
     return Error{"ComposeParams: max_record_words must be >= 1024 (got " + std::to_string(max_record_words) + ")"};
   if (initial_record_words < 64 || initial_record_words > max_record_words)
@@ -72,6 +76,14 @@ bool near_box_contains(const NearBox& b, const float p[3]) {
     if (!(std::abs(q) <= b.half[r])) return false;
   }
   return true;
+}
+
+bool on_plane(const ComposeParams& c, const float p[3]) {
+  const float a = c.plane[0] * p[0];
+  const float ab = a + c.plane[1] * p[1];
+  const float abc = ab + c.plane[2] * p[2];
+  const float q = abc + c.plane[3];
+  return std::abs(q) < c.plane_tolerance_m;
 }
 
 void observed_point(const Camera& cam, int u, int v, float z, float out[3]) {
@@ -139,13 +151,14 @@ SceneCells CellBuilder::finish(int stride, std::vector<uint8_t> photometric) {
 }
 
 bool pixel_entry(const ObservedFrame& obs, const TileRender& t, const NearBox& box, int hyp, bool photometric,
-                 uint32_t min_sat8, const EvidenceParams& evidence, int u, int v, float d_obs, const float p[3],
-                 CellBuilder::PixelEntry& e) {
+                 uint32_t min_sat8, const EvidenceParams& evidence, const ComposeParams& compose, int u, int v,
+                 float d_obs, const float p[3], CellBuilder::PixelEntry& e) {
   if (t.roi.empty() || u < t.roi.u0 || u >= t.roi.u0 + t.roi.width || v < t.roi.v0 || v >= t.roi.v0 + t.roi.height)
     return false;
   const int iu = u - t.roi.u0, iv = v - t.roi.v0;
   if (!t.covered(iu, iv)) {
     if (!(d_obs > 0.0f && near_box_contains(box, p))) return false;
+    if (compose.exclude_plane && on_plane(compose, p)) return false;
     e = {hyp, PixelState::Near, 0.0f, 0, 0};
     return true;
   }
@@ -208,7 +221,7 @@ Result<SceneCells> build_cells(const ObservedFrame& obs, const std::vector<TileR
       observed_point(obs.camera, u, v, d_obs, p);
       for (int i : row_tiles) {
         CellBuilder::PixelEntry e;
-        if (pixel_entry(obs, tiles[i], boxes[i], i, photometric[i], min_sat8, evidence, u, v, d_obs, p, e))
+        if (pixel_entry(obs, tiles[i], boxes[i], i, photometric[i], min_sat8, evidence, compose, u, v, d_obs, p, e))
           px.push_back(e);
       }
       builder.add_pixel(px);

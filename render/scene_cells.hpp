@@ -9,7 +9,8 @@
 //                                      NoDepth, Inlier (with its colour value f_C), Occluded, Conflict;
 //                                      ordered by h's rendered depth D_h(i) (ties by hypothesis index)
 //   not covered, but near h          -> state Near (no depth order; after the covered entries, by index).
-//     near: D_obs(i) > 0 and the observed point P(i) lies in h's oriented box grown by clutter_margin_m,
+//     near: D_obs(i) > 0, the observed point P(i) lies in h's oriented box grown by clutter_margin_m and, with
+//     ComposeParams::exclude_plane, not on the given plane (the support),
 //     in float exactly as near_box_contains() writes it (the GPU uses the same operations, no fused
 //     multiply-add), with P(i) = (((u - cx) * inv_fx) * z, ((v - cy) * inv_fy) * z, z), inv_f = float(1 / f).
 //   otherwise no entry.
@@ -36,6 +37,11 @@ struct ComposeParams {
   /// An observed point within this distance of a hypothesis's oriented box is "near" it: unexplained near
   /// points are the clutter term of the scene score [m].
   float clutter_margin_m = 0.01f;
+  /// Observed points within plane_tolerance_m of this plane (plane[0..2] . P + plane[3] = 0, camera frame, in
+  /// float as on_plane() writes it) are never near: the table around an object is not clutter.
+  bool exclude_plane = false;
+  float plane[4] = {0, 0, 0, 0};
+  float plane_tolerance_m = 0.01f;
   /// Largest number of multi-entry words the GPU may return per frame (buffer bound, grows on demand up to this).
   uint32_t max_record_words = 64u << 20;
   uint32_t initial_record_words = 1u << 20;  ///< first size of that buffer (it grows when a page needs more)
@@ -88,6 +94,8 @@ struct NearBox {
 };
 NearBox make_near_box(const RenderModel& model, const Pose& T_cam_model, float margin_m);
 bool near_box_contains(const NearBox& b, const float p[3]);
+/// |((n0 p0 + n1 p1) + n2 p2) + d| < tolerance, in float.
+bool on_plane(const ComposeParams& c, const float p[3]);
 /// The observed point at grid pixel (u, v) with depth z, in the float order of the header.
 void observed_point(const Camera& grid_camera, int u, int v, float z, float out[3]);
 
@@ -121,8 +129,8 @@ class CellBuilder {
 /// CPU classification of grid pixel (u, v) for hypothesis `hyp` (its tile and near box): false when the pixel has
 /// no entry for it. d_obs and p are the observed depth and point there (observed_point).
 bool pixel_entry(const ObservedFrame& obs, const TileRender& tile, const NearBox& box, int hyp, bool photometric,
-                 uint32_t min_sat8, const EvidenceParams& evidence, int u, int v, float d_obs, const float p[3],
-                 CellBuilder::PixelEntry& entry);
+                 uint32_t min_sat8, const EvidenceParams& evidence, const ComposeParams& compose, int u, int v,
+                 float d_obs, const float p[3], CellBuilder::PixelEntry& entry);
 
 /// CPU reference: the cells of `hyps` from their tiles (any renderer, one tile per hypothesis in request order)
 /// against `observed`, every pixel composed here.

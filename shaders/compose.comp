@@ -31,6 +31,9 @@ layout(push_constant) uniform Push {
   int bin_size, bins_x;
   uint capacity;  // words in Records
   float cx, cy, inv_fx, inv_fy;
+  float plane_x, plane_y, plane_z, plane_w;  // excluded plane (render/scene_cells.hpp on_plane); scalars: no vec4 padding
+  float plane_tol;
+  int exclude_plane;
 } pc;
 
 float depth_tolerance(float z) {
@@ -47,6 +50,11 @@ bool near_box(Tile T, vec3 p) {
   precise float q1 = (T.r1.x * d.x + T.r1.y * d.y) + T.r1.z * d.z;
   precise float q2 = (T.r2.x * d.x + T.r2.y * d.y) + T.r2.z * d.z;
   return abs(q0) <= T.half_.x && abs(q1) <= T.half_.y && abs(q2) <= T.half_.z;
+}
+
+bool on_plane(vec3 p) {
+  precise float q = ((pc.plane_x * p.x + pc.plane_y * p.y) + pc.plane_z * p.z) + pc.plane_w;
+  return pc.exclude_plane != 0 && abs(q) < pc.plane_tol;
 }
 
 void main() {
@@ -70,7 +78,7 @@ void main() {
     const ivec2 ap = tiles[t].atlas_roi.xy + l;
     if (load_hsv8(ap).a != 0u) {
       ++n, last = t, last_near = false;
-    } else if (dobs > 0.0 && near_box(tiles[t], P)) {
+    } else if (dobs > 0.0 && near_box(tiles[t], P) && !on_plane(P)) {
       ++n, last = t, last_near = true;
     }
   }
@@ -96,7 +104,7 @@ void main() {
     const uvec4 r = load_hsv8(ap);
     const uint hyp = uint(T.size.w);
     if (r.a == 0u) {
-      if (dobs > 0.0 && near_box(T, P)) {
+      if (dobs > 0.0 && near_box(T, P) && !on_plane(P)) {
         records[w] = hyp | (4u << 24);
         records[w + 1u] = 0u;
         records[w + 2u] = 0u;

@@ -1,7 +1,8 @@
 // hvs_make_demo_scene ASSETS_DIR: writes the demo scene as a BOP dataset under ASSETS_DIR/demo:
 //   camera.json, models/obj_00000{1..4}.glb (links to the generated models), test/000001/scene_camera.json
 //   (with the camera's pose in the world, which `hvs synth --table` needs), test/000001/scene_gt.json (the true
-//   poses) and hypotheses.csv (BOP results format): the four true poses and five decoys (kDecoys).
+//   poses) and hypotheses.csv (BOP results format): the four true poses and seven decoys (kDecoys;
+//   two are duplicate detections that only the scene search rejects).
 // The tape-dispenser parts and the label box stand on a table (world z = 0, Z up), seen from 0.57 m at
 // about 48 degrees down. The images (rgb/, depth/) are made from scene_gt.json by `hvs synth`.
 // Deterministic: every number below is fixed.
@@ -44,9 +45,12 @@ struct Decoy {
 
 const Decoy kDecoys[] = {
     {1, "base shifted 3.5 cm sideways", {-0.065, 0.020, 0.0225}, 10.0, 0.81},
+    {1, "base again, turned by 2 degrees (a duplicate detection: passes alone, the scene search drops it)",
+     {-0.100, 0.020, 0.0225}, 12.0, 0.90},
     {2, "roller floating 6 cm above its place", {0.020, 0.075, 0.100}, -20.0, 0.70},
     {2, "a second roller where there is none", {-0.180, -0.120, 0.040}, 60.0, 0.66},
     {3, "cover turned by 90 degrees", {0.115, -0.010, 0.022}, 120.0, 0.77},
+    {3, "cover again, turned by 4 degrees (a duplicate detection)", {0.115, -0.010, 0.022}, 34.0, 0.80},
     {4, "label box turned by 180 degrees", {0.000, -0.090, 0.020}, 185.0, 0.93},
 };
 const double kTruePrior[] = {0.92, 0.88, 0.85, 0.95};

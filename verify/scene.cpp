@@ -188,7 +188,8 @@ SceneTerms compose_reference(const ObservedFrame& obs, const std::vector<TileRen
       CellBuilder::PixelEntry best{}, e{};
       int inliers = 0;
       for (int h : members) {
-        if (!pixel_entry(obs, tiles[h], boxes[h], h, pb.cells.photometric[h], min_sat8, evidence, u, v, d_obs, p, e))
+        if (!pixel_entry(obs, tiles[h], boxes[h], h, pb.cells.photometric[h], min_sat8, evidence, pb.params.compose, u,
+                         v, d_obs, p, e))
           continue;
         if (e.state == PixelState::Near) {
           near = true;

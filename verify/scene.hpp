@@ -10,7 +10,8 @@
 //
 //   E(X) = sum_i f_D(i) f_C(i) of w(i)    explained: 1 for a depth inlier times the colour term of evidence.hpp
 //   C(X) = #{i : w(i) conflicts}          w(i) would hide a surface that is visibly there (observed farther)
-//   L(X) = #{i : no member covers i, D_obs(i) > 0, P(i) within clutter_margin_m of a member's box}
+//   L(X) = #{i : no member covers i, D_obs(i) > 0, P(i) within clutter_margin_m of a member's box and not on
+//          the support plane}
 //                                         clutter: observed points near X's objects that X leaves unexplained
 //   D(X) = sum_i #{members other than w(i) that are depth inliers at i}
 //                                         duplicity: pixels explained twice (near-identical hypotheses)
@@ -47,7 +48,9 @@ struct SupportPlane {
 struct SceneParams {
   ComposeParams compose;          ///< clutter_margin_m: "near a member's box" for L(X) [m]
   double conflict_weight = 1.0;   ///< w_conflict: a conflicting pixel costs as much as an inlier earns
-  double clutter_weight = 0.5;    ///< w_clutter
+  /// w_clutter. Off by default: without a support plane the table around every object counts as clutter (the
+  /// demo: 7,200 px against 27,500 explained); with one (support / estimate_support) its points are excluded.
+  double clutter_weight = 0.0;
   double duplicity_weight = 1.0;  ///< w_dup: a pixel explained twice cancels one explanation
   double floating_weight = 0.5;   ///< w_float, per rendered pixel of an unsupported floating member
   double box_shrink = 0.9;        ///< collision boxes are shrunk about their centre by this factor

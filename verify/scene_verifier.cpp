@@ -16,7 +16,16 @@ Result<SceneVerification> verify_scene(EvidenceBackend& backend, const RenderMod
   if (Status s = search.validate(); !s) return s.error();
   auto observed = prepare_observed(frame, params.pixel_stride);
   if (!observed) return observed.error();
-  auto measured = backend.score_scene(*observed, hyps, scene.compose);
+  // The support plane first: its points are never clutter (render/scene_cells.hpp).
+  SceneParams used = scene;
+  std::optional<SupportPlane> support = scene.support;
+  if (!support && scene.estimate_support) support = estimate_support_plane(*observed);
+  if (support) {
+    used.compose.exclude_plane = true;
+    for (int k = 0; k < 3; ++k) used.compose.plane[k] = static_cast<float>(support->normal[k]);
+    used.compose.plane[3] = static_cast<float>(support->offset);
+  }
+  auto measured = backend.score_scene(*observed, hyps, used.compose);
   if (!measured) return measured.error();
   if (measured->evidence.size() != hyps.size())
     return Error{"evidence backend returned " + std::to_string(measured->evidence.size()) + " results for " +
@@ -28,9 +37,7 @@ Result<SceneVerification> verify_scene(EvidenceBackend& backend, const RenderMod
   std::vector<uint8_t> passed(hyps.size());
   for (size_t i = 0; i < hyps.size(); ++i) passed[i] = out.results[i].passed_alone;
 
-  std::optional<SupportPlane> support = scene.support;
-  if (!support && scene.estimate_support) support = estimate_support_plane(*observed);
-  auto problem = make_scene_problem(std::move(measured->cells), hyps, models, passed, rendered, scene, support);
+  auto problem = make_scene_problem(std::move(measured->cells), hyps, models, passed, rendered, used, support);
   if (!problem) return problem.error();
   out.problem = std::move(problem).value();
   auto found = search_scene(out.problem, search);
@@ -64,7 +71,7 @@ Result<SceneVerification> verify_scene(EvidenceBackend& backend, const RenderMod
       }
     if (blocker >= 0) {
       r.verdict.reason = RejectReason::Collision;
-      std::snprintf(buf, sizeof buf, "its box intersects that of hypothesis %d of the best scene", blocker);
+      std::snprintf(buf, sizeof buf, "its box intersects that of hypothesis %d, a member of the best scene", blocker);
     } else {
       r.verdict.reason = RejectReason::NotInBestScene;
       std::snprintf(buf, sizeof buf, "adding it changes the scene score by %.0f px", r.marginal);

@@ -46,8 +46,9 @@ std::string slurp(const fs::path& p) {
 const std::string kDemo = std::string(HVS_SOURCE_DIR) + "/assets/demo";
 const std::string kLmo = std::string(HVS_SHARED_DATA) + "/bop_lmo_sample";
 // hypotheses.csv of the demo (tools/make_demo_scene.cpp): the lines holding the true poses; the others are decoys.
-const std::set<int> kDemoTrueLines = {2, 4, 7, 9};
-constexpr int kDemoRows = 9;
+const std::set<int> kDemoTrueLines = {2, 5, 8, 11};
+const std::set<int> kDemoDuplicateLines = {4, 10};  // pass alone; the scene search drops them (collisions)
+constexpr int kDemoRows = 11;
 
 /// The line -> hypothesis entries of an image of a report.
 std::map<int, json> by_line(const json& image) {
@@ -114,9 +115,26 @@ void expect_demo_verified(const fs::path& dir, const CliRun& r) {
     }
   }
   // The label box turned by 180 degrees agrees in depth and colour: only its correlation sites reject it.
-  EXPECT_EQ(lines.at(10).at("reason"), "site_below_threshold");
+  EXPECT_EQ(lines.at(12).at("reason"), "site_below_threshold");
+  // The duplicate detections pass on their own; the scene search rejects them for colliding with the truth.
+  for (int line : kDemoDuplicateLines) {
+    SCOPED_TRACE("duplicate line " + std::to_string(line));
+    EXPECT_TRUE(lines.at(line).at("passed_alone").get<bool>());
+    EXPECT_EQ(lines.at(line).at("reason"), "collision");
+    EXPECT_TRUE(lines.at(line).at("marginal").is_null());
+    EXPECT_FALSE(lines.at(line).at("collides_with_lines").empty());
+  }
+  for (int line : kDemoTrueLines) EXPECT_GT(lines.at(line).at("marginal").get<double>(), 1000) << line;
+  EXPECT_EQ(rep.at("search"), "exhaustive");
+  const json& scene = im.at("scene");
+  EXPECT_EQ(scene.at("members_lines"), json(std::vector<int>(kDemoTrueLines.begin(), kDemoTrueLines.end())));
+  EXPECT_EQ(scene.at("collisions_lines"), json::parse("[[2, 4], [8, 10]]"));
+  EXPECT_EQ(scene.at("groups").size(), 4u);
+  for (const json& g : scene.at("groups")) EXPECT_TRUE(g.at("exact").get<bool>());
+  EXPECT_GT(scene.at("score").get<double>(), 10000);
+  EXPECT_TRUE(scene.at("terms").at("consistent").get<bool>());
   EXPECT_EQ(rep.at("summary").at("accepted"), 4);
-  EXPECT_EQ(rep.at("summary").at("rejected"), 5);
+  EXPECT_EQ(rep.at("summary").at("rejected"), 7);
   EXPECT_TRUE(rep.at("errors").empty());
 
   for (const char* f : {"000001_000001_overlay.png", "000001_000001_depth_error.png"}) {
@@ -126,7 +144,7 @@ void expect_demo_verified(const fs::path& dir, const CliRun& r) {
     EXPECT_EQ(img.rows, 480);
   }
   // stdout: one table row per hypothesis.
-  EXPECT_THAT(r.output, HasSubstr("scene 1 image 1: 9 hypotheses, 4 accepted"));
+  EXPECT_THAT(r.output, HasSubstr("scene 1 image 1: 11 hypotheses, 4 accepted"));
 }
 
 TEST(CliVerify, DemoAcceptsTheTrueHypothesesAndRejectsTheDecoysOnTheCpu) {
@@ -160,6 +178,33 @@ TEST(CliVerify, DemoOnVulkanGivesTheSameVerdictsAsTheCpuReference) {
     EXPECT_NEAR(h.at("evidence").at("rendered_px").get<double>(), n, 2 + 0.002 * n);
     EXPECT_NEAR(h.at("score").get<double>(), c.at(line).at("score").get<double>(), 0.005);
   }
+  fs::remove_all(dir);
+}
+
+TEST(CliVerify, WithoutTheSceneSearchTheDuplicatesAreAcceptedToo) {
+  const fs::path dir = temp_dir("demo_none");
+  const CliRun r = run("verify --dataset " + kDemo + " --hypotheses " + kDemo + "/hypotheses.csv --out " +
+                       (dir / "results.csv").string() + " --report " + (dir / "report.json").string() +
+                       " --backend cpu --search none --no-progress");
+  ASSERT_EQ(r.code, 0) << r.output;
+  const json rep = read_json(dir / "report.json");
+  const auto lines = by_line(rep.at("images")[0]);
+  EXPECT_FALSE(rep.at("images")[0].contains("scene"));
+  for (int line : kDemoDuplicateLines) EXPECT_EQ(lines.at(line).at("verdict"), "accepted") << line;
+  EXPECT_EQ(rep.at("summary").at("accepted"), 6);
+  // and with the support plane estimated from the frame and the clutter term on, the scene is the same
+  const CliRun s = run("verify --dataset " + kDemo + " --hypotheses " + kDemo + "/hypotheses.csv --out " +
+                       (dir / "results.csv").string() + " --report " + (dir / "report.json").string() +
+                       " --backend cpu --support estimate --clutter-weight 0.5 --no-progress");
+  ASSERT_EQ(s.code, 0) << s.output;
+  const json rs = read_json(dir / "report.json");
+  EXPECT_FALSE(rs.at("images")[0].at("scene").at("support_plane").is_null());
+  EXPECT_EQ(rs.at("images")[0].at("scene").at("members_lines"),
+            json(std::vector<int>(kDemoTrueLines.begin(), kDemoTrueLines.end())));
+  const CliRun bad = run("verify --dataset " + kDemo + " --hypotheses " + kDemo + "/hypotheses.csv --out " +
+                         (dir / "results.csv").string() + " --backend cpu --support 0,0,0,1 --no-progress");
+  EXPECT_EQ(bad.code, 2);
+  EXPECT_THAT(bad.output, HasSubstr("--support"));
   fs::remove_all(dir);
 }
 

@@ -84,6 +84,29 @@ TEST_F(GpuSceneTest, CellsEqualTheCpuReferenceOnAStrideTwoGridWithAGrowingRecord
   compare(2, {}, compose);
 }
 
+TEST_F(GpuSceneTest, CellsEqualTheCpuReferenceWithTheSupportPlaneExcluded) {
+  auto obs = prepare_observed(scene_->frame, 2);
+  ASSERT_TRUE(obs.ok());
+  const auto plane = estimate_support_plane(*obs);
+  ASSERT_TRUE(plane.has_value());
+  ComposeParams with, without;
+  with.exclude_plane = true;
+  for (int k = 0; k < 3; ++k) with.plane[k] = static_cast<float>(plane->normal[k]);
+  with.plane[3] = static_cast<float>(plane->offset);
+  auto count_near = [](const SceneCells& c) {
+    uint64_t n = 0;
+    for (const Cell& cell : c.cells)
+      for (uint32_t k = 0; k < cell.count; ++k) n += (c.entries[cell.first + k].state == PixelState::Near) * cell.pixels;
+    return n;
+  };
+  const uint64_t near_with = count_near(compare(2, {}, with));
+  const uint64_t near_without = count_near(compare(2, {}, without));
+  std::printf("  near pixels: %llu without the plane, %llu with it excluded\n",
+              static_cast<unsigned long long>(near_without), static_cast<unsigned long long>(near_with));
+  EXPECT_LT(near_with, near_without * 3 / 4);  // much of "near" is the table; the rest, decoys inside objects
+  EXPECT_GT(near_with, 0u);
+}
+
 TEST_F(GpuSceneTest, AGroupLargerThanAnAtlasPageIsAClearError) {
   GpuRendererOptions small;
   small.atlas_size = 320;  // grown to the 320x240 grid; the 20 overlapping tiles need more than one page
