@@ -27,6 +27,7 @@ struct ComposePush {
   float plane[4];
   float plane_tol;
   int32_t exclude_plane;
+  uint32_t min_entries;
 };
 constexpr int kBindings = 8;
 constexpr int kBinSize = 16;                 // grid pixels per bin side
@@ -153,7 +154,7 @@ Result<std::unique_ptr<ComposePass>> ComposePass::create(const vk::Context& ctx)
 Status ComposePass::prepare(const ObservedFrame& obs, const std::vector<Placement>& page,
                             const std::vector<Hypothesis>& hyps, const std::vector<uint8_t>& photometric,
                             const EvidenceParams& evidence, const ComposeParams& compose, const RendererState& st,
-                            const vk::BufferAlloc& obs_depth, const vk::BufferAlloc& obs_hsv) {
+                            const vk::BufferAlloc& obs_depth, const vk::BufferAlloc& obs_hsv, bool record_all) {
   Impl& im = *impl_;
   const Camera& cam = obs.camera;
   im.max_words = compose.max_record_words;
@@ -216,7 +217,8 @@ Status ComposePass::prepare(const ObservedFrame& obs, const std::vector<Placemen
              static_cast<float>(1.0 / cam.fy),
              {compose.plane[0], compose.plane[1], compose.plane[2], compose.plane[3]},
              compose.plane_tolerance_m,
-             compose.exclude_plane ? 1 : 0};
+             compose.exclude_plane ? 1 : 0,
+             record_all ? 1u : 2u};
   im.groups_x = static_cast<uint32_t>((cam.width + 7) / 8);
   im.groups_y = static_cast<uint32_t>((cam.height + 7) / 8);
   im.empty = table.empty();

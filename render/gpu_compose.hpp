@@ -13,11 +13,12 @@ class ComposePass {
   static Result<std::unique_ptr<ComposePass>> create(const vk::Context& ctx);
   ~ComposePass();
 
-  /// Uploads the page's tile table and pixel bins. `photometric` per hypothesis of the request.
+  /// Uploads the page's tile table and pixel bins. `photometric` per hypothesis of the request. `record_all`:
+  /// every pixel with an entry is recorded (the page holds part of a group split over pages).
   Status prepare(const ObservedFrame& obs, const std::vector<Placement>& page, const std::vector<Hypothesis>& hyps,
                  const std::vector<uint8_t>& photometric, const EvidenceParams& evidence,
                  const ComposeParams& compose, const RendererState& st, const vk::BufferAlloc& obs_depth,
-                 const vk::BufferAlloc& obs_hsv);
+                 const vk::BufferAlloc& obs_hsv, bool record_all);
   /// Records the dispatch (after the page's render pass) and the barrier to the host.
   void record(VkCommandBuffer cb);
   /// After the submission: appends the page's records and adds its single-Near counts (per hypothesis).

@@ -210,8 +210,13 @@ Result<SceneEvidence> GpuScorer::score_scene(const ObservedFrame& observed, cons
 namespace {
 
 /// Pages in which every set of tiles that share a frame pixel lies on one page (scene composition needs all
-/// hypotheses that can show at a pixel together). Groups are the connected components of ROI overlap.
-Result<std::vector<std::vector<gpu::Placement>>> pack_overlap_groups(std::vector<gpu::Placement> placed, int atlas) {
+/// hypotheses that can show at a pixel together). Groups are the connected components of ROI overlap; a group
+/// too large for one page is split over pages of its own that record every pixel (`record_all`).
+struct ScenePage {
+  std::vector<gpu::Placement> tiles;
+  bool record_all = false;
+};
+std::vector<ScenePage> pack_overlap_groups(std::vector<gpu::Placement> placed, int atlas) {
   const size_t n = placed.size();
   std::vector<int> parent(n);
   for (size_t i = 0; i < n; ++i) parent[i] = static_cast<int>(i);
@@ -232,24 +237,28 @@ Result<std::vector<std::vector<gpu::Placement>>> pack_overlap_groups(std::vector
   }
   std::map<int, std::vector<gpu::Placement>> groups;
   for (size_t i = 0; i < n; ++i) groups[find(static_cast<int>(i))].push_back(placed[i]);
-  std::vector<std::vector<gpu::Placement>> pages;
+  std::vector<ScenePage> pages;
   std::vector<gpu::Placement> current;
+  auto flush = [&] {
+    if (!current.empty()) pages.push_back({gpu::pack_pages(current, atlas).front(), false});
+    current.clear();
+  };
   for (auto& [root, g] : groups) {
     std::vector<gpu::Placement> trial = current;
     trial.insert(trial.end(), g.begin(), g.end());
-    auto packed = gpu::pack_pages(trial, atlas);
-    if (packed.size() <= 1) {
+    if (gpu::pack_pages(trial, atlas).size() <= 1) {
       current = std::move(trial);
       continue;
     }
-    if (gpu::pack_pages(g, atlas).size() > 1)
-      return Error{"a group of " + std::to_string(g.size()) +
-                   " overlapping hypotheses does not fit one atlas page of " + std::to_string(atlas) +
-                   " px; use a larger atlas or a pixel stride"};
-    pages.push_back(gpu::pack_pages(current, atlas).front());
-    current = g;
+    flush();
+    auto alone = gpu::pack_pages(g, atlas);
+    if (alone.size() <= 1) {
+      current = g;
+      continue;
+    }
+    for (auto& p : alone) pages.push_back({std::move(p), true});
   }
-  if (!current.empty()) pages.push_back(gpu::pack_pages(current, atlas).front());
+  flush();
   return pages;
 }
 
@@ -294,18 +303,17 @@ Result<std::vector<HypothesisEvidence>> GpuScorer::run(const ObservedFrame& obse
                  0,
                  0,
                  im.params.depth_inlier_per_m2};
-  std::vector<std::vector<gpu::Placement>> pages;
+  std::vector<ScenePage> pages;
   if (compose) {
-    auto p = pack_overlap_groups(std::move(placed).value(), st.atlas_side);
-    if (!p) return p.error();
-    pages = std::move(p).value();
+    pages = pack_overlap_groups(std::move(placed).value(), st.atlas_side);
   } else {
-    pages = gpu::pack_pages(std::move(placed).value(), st.atlas_side);
+    for (auto& p : gpu::pack_pages(std::move(placed).value(), st.atlas_side)) pages.push_back({std::move(p), false});
   }
   std::vector<uint8_t> photometric(hyps.size());
   for (size_t i = 0; i < hyps.size(); ++i) photometric[i] = out[i].photometric;
   std::vector<uint32_t> records, near_single(compose ? hyps.size() : 0, 0);
-  for (auto& page : pages) {
+  for (auto& scene_page : pages) {
+    std::vector<gpu::Placement>& page = scene_page.tiles;
     auto gms = st.prepare_page(cam, hyps, page, false);
     if (!gms) return gms.error();
     // Tile table and the sites of the page's hypotheses.
@@ -333,7 +341,7 @@ Result<std::vector<HypothesisEvidence>> GpuScorer::run(const ObservedFrame& obse
     im.write_set(st);
     if (compose) {
       if (Status c = im.compose->prepare(observed, page, hyps, photometric, im.params, *compose, st, im.obs_depth,
-                                         im.obs_hsv);
+                                         im.obs_hsv, scene_page.record_all);
           !c)
         return c.error();
     }

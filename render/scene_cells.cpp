@@ -243,33 +243,44 @@ Result<SceneCells> build_cells_from_records(int stride, const std::vector<Hypoth
     uint64_t hue = 0, gray = 0;
   };
   std::vector<Multi> multi(n);
-  CellBuilder builder;
-  std::vector<CellBuilder::PixelEntry> px;
+  // Records by pixel: one pixel may have records from several pages (a group split over pages).
+  std::vector<std::pair<uint32_t, size_t>> order;  // (pixel, word offset)
   size_t k = 0;
   while (k < words) {
     if (k + 2 > words) return Error{"scene records truncated at word " + std::to_string(k)};
     const uint32_t count = rec[k + 1];
-    if (count < 2 || k + 2 + 3 * size_t{count} > words)
+    if (count < 1 || k + 2 + 3 * size_t{count} > words)
       return Error{"scene record at word " + std::to_string(k) + " has a bad entry count " + std::to_string(count)};
+    order.emplace_back(rec[k], k);
+    k += 2 + 3 * size_t{count};
+  }
+  std::stable_sort(order.begin(), order.end(), [](const auto& a, const auto& b) { return a.first < b.first; });
+  CellBuilder builder;
+  std::vector<CellBuilder::PixelEntry> px;
+  for (size_t r = 0; r < order.size();) {
     px.clear();
-    for (uint32_t j = 0; j < count; ++j) {
-      const uint32_t* w = rec + k + 2 + 3 * j;
-      const uint32_t hyp = w[0] & 0xFFFFFFu, state = (w[0] >> 24) & 7u, kind = w[0] >> 28;
-      if (hyp >= n || state > 4 || kind > 2)
-        return Error{"scene record at word " + std::to_string(k) + " names hypothesis " + std::to_string(hyp) +
-                     " state " + std::to_string(state)};
-      CellBuilder::PixelEntry e{static_cast<int32_t>(hyp), static_cast<PixelState>(state), 0.0f, 0, 0};
-      std::memcpy(&e.depth, &w[2], sizeof(float));
-      if (kind == 1) e.hue = w[1];
-      if (kind == 2) e.gray = w[1];
-      Multi& m = multi[hyp];
-      ++m.px[state];
-      m.hue += e.hue;
-      m.gray += e.gray;
-      px.push_back(e);
+    const uint32_t pixel = order[r].first;
+    for (; r < order.size() && order[r].first == pixel; ++r) {
+      const size_t at = order[r].second;
+      const uint32_t count = rec[at + 1];
+      for (uint32_t j = 0; j < count; ++j) {
+        const uint32_t* w = rec + at + 2 + 3 * j;
+        const uint32_t hyp = w[0] & 0xFFFFFFu, state = (w[0] >> 24) & 7u, kind = w[0] >> 28;
+        if (hyp >= n || state > 4 || kind > 2)
+          return Error{"scene record at word " + std::to_string(at) + " names hypothesis " + std::to_string(hyp) +
+                       " state " + std::to_string(state)};
+        CellBuilder::PixelEntry e{static_cast<int32_t>(hyp), static_cast<PixelState>(state), 0.0f, 0, 0};
+        std::memcpy(&e.depth, &w[2], sizeof(float));
+        if (kind == 1) e.hue = w[1];
+        if (kind == 2) e.gray = w[1];
+        Multi& m = multi[hyp];
+        ++m.px[state];
+        m.hue += e.hue;
+        m.gray += e.gray;
+        px.push_back(e);
+      }
     }
     builder.add_pixel(px);
-    k += 2 + 3 * size_t{count};
   }
   std::vector<uint8_t> photometric(n);
   for (size_t h = 0; h < n; ++h) {

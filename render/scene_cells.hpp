@@ -138,8 +138,8 @@ Result<SceneCells> build_cells(const ObservedFrame& observed, const std::vector<
                                const std::vector<Hypothesis>& hyps, const RenderModelLibrary& models,
                                const EvidenceParams& evidence, const ComposeParams& compose);
 
-/// The GPU path's reduction: single-entry cells from the evidence counters minus the multi-entry records, the
-/// rest from the records. Record layout (32-bit words): pixel index, n, then per entry
+/// The GPU path's reduction: single-entry cells from the evidence counters minus the recorded entries, the rest
+/// from the records (merged by pixel: a group split over atlas pages records every pixel, in parts). Record layout (32-bit words): pixel index, n, then per entry
 /// (hyp | state << 24 | kind << 28, value, depth bits), kind 0 = no colour value, 1 = hue, 2 = intensity.
 Result<SceneCells> build_cells_from_records(int stride, const std::vector<HypothesisEvidence>& evidence,
                                             const std::vector<uint32_t>& near_single_px,

@@ -3,7 +3,9 @@
 // atlas page whose tiles could show there -- covered (with their per-pixel class and colour value) or "near"
 // (an uncovered pixel whose observed point lies in the hypothesis's grown box). Pixels with two or more entries
 // are written as compact records (the host orders them by depth and reduces them into cells); pixels with one
-// Near entry are counted per tile; single covered pixels are already in the evidence counters.
+// Near entry are counted per tile; single covered pixels are already in the evidence counters. A group of
+// overlapping tiles too large for one page is split over pages that record every pixel (min_entries 1); the
+// host merges the records of one pixel.
 layout(local_size_x = 8, local_size_y = 8) in;
 
 layout(set = 0, binding = 0, r32f) uniform readonly image2D atlas_depth;
@@ -34,6 +36,7 @@ layout(push_constant) uniform Push {
   float plane_x, plane_y, plane_z, plane_w;  // excluded plane (render/scene_cells.hpp on_plane); scalars: no vec4 padding
   float plane_tol;
   int exclude_plane;
+  uint min_entries;  // 2: single-entry pixels are in the evidence; 1: every pixel recorded (a group split over pages)
 } pc;
 
 float depth_tolerance(float z) {
@@ -83,7 +86,7 @@ void main() {
     }
   }
   if (n == 0u) return;
-  if (n == 1u) {
+  if (n < pc.min_entries) {  // n == 1 with min_entries 2
     if (last_near) atomicAdd(near_single[last], 1u);
     return;
   }

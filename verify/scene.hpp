@@ -88,7 +88,7 @@ struct Collision {
 /// Everything the search needs about one frame's hypotheses: cells, collisions, support relations.
 struct SceneProblem {
   SceneParams params;
-  SceneCells cells;
+  SceneCells cells;                             ///< restricted to the candidates (others never change a value)
   int hypotheses = 0;
   double pixel_area = 1;                        ///< frame pixels per grid pixel (stride^2)
   std::vector<uint8_t> candidate;               ///< may be a member of X

@@ -35,6 +35,7 @@ Status SearchParams::validate() const {
   if (fallback == SearchMethod::Exhaustive || fallback == SearchMethod::None)
     return bad("fallback must be greedy or ga");
   if (max_evaluations < 1) return bad("max_evaluations must be >= 1");
+  if (!(max_exhaustive_work > 0)) return bad("max_exhaustive_work must be > 0");
   if (ga_population < 4 || ga_population > 4096) return bad("ga_population must be in [4, 4096]");
   if (!(ga_crossover >= 0 && ga_crossover <= 1)) return bad("ga_crossover must be in [0, 1]");
   if (!(ga_mutation == -1 || (ga_mutation >= 0 && ga_mutation <= 1))) return bad("ga_mutation must be -1 or in [0, 1]");
@@ -316,9 +317,16 @@ Result<SearchResult> search_scene(const SceneProblem& pb, const SearchParams& p)
     gs.members = members;
     Outcome o;
     SearchMethod m = p.method;
-    if (m == SearchMethod::Exhaustive &&
-        (static_cast<int>(members.size()) > p.max_exhaustive || (uint64_t{1} << members.size()) > p.max_evaluations))
-      m = p.fallback;
+    if (m == SearchMethod::Exhaustive) {
+      double entries = 0;  // mean entries recomputed per flip
+      for (int h : members)
+        for (int c : cells_of[h]) entries += pb.cells.cells[c].count;
+      entries /= std::max<size_t>(1, members.size());
+      const int size = static_cast<int>(members.size());
+      if (size > p.max_exhaustive || (uint64_t{1} << size) > p.max_evaluations ||
+          std::ldexp(std::max(1.0, entries), size) > p.max_exhaustive_work)
+        m = p.fallback;
+    }
     if (m == SearchMethod::None) {
       o.best.assign(members.size(), 1);
       st.set(o.best);
@@ -327,7 +335,8 @@ Result<SearchResult> search_scene(const SceneProblem& pb, const SearchParams& p)
     } else if (m == SearchMethod::Exhaustive) {
       o = exhaustive(st, members);
     } else {
-      o = greedy_local(st, members, p.max_evaluations);
+      if (m == SearchMethod::Greedy || p.ga_seed_greedy) o = greedy_local(st, members, p.max_evaluations);
+      else o.best.assign(members.size(), 0);
       if (m == SearchMethod::Genetic) {
         std::vector<double> alone(members.size());
         std::vector<uint8_t> empty(members.size(), 0);

@@ -19,7 +19,10 @@ struct SearchParams {
   /// Default: exact enumeration, which bench/README.md measured as fast enough for every group it is allowed
   /// on (2^16 subsets in ~1 ms); larger groups use `fallback`.
   SearchMethod method = SearchMethod::Exhaustive;
-  int max_exhaustive = 20;                       ///< largest group enumerated exactly (2^n subsets)
+  int max_exhaustive = 24;                       ///< largest group enumerated exactly (2^n subsets)
+  /// ... and only while 2^n times the mean cell entries one flip recomputes stays below this (about 1 s here,
+  /// bench/README.md); heavily overlapping groups fall back earlier.
+  double max_exhaustive_work = 3e8;
   SearchMethod fallback = SearchMethod::Greedy;  ///< for larger groups (bench/README.md: the gap of each)
   uint64_t max_evaluations = 2'000'000;          ///< per group: the anytime budget
   int ga_population = 32;
@@ -27,6 +30,7 @@ struct SearchParams {
   double ga_mutation = -1;       ///< per-bit flip probability; -1: 1 / group size
   int ga_elite = 2;              ///< best individuals carried over unchanged
   int ga_stall_generations = 40; ///< stop after this many generations without improvement
+  bool ga_seed_greedy = true;    ///< the greedy + local-search result is one of the first individuals
   uint64_t seed = 1;
 
   Status validate() const;

@@ -107,17 +107,11 @@ TEST_F(GpuSceneTest, CellsEqualTheCpuReferenceWithTheSupportPlaneExcluded) {
   EXPECT_GT(near_with, 0u);
 }
 
-TEST_F(GpuSceneTest, AGroupLargerThanAnAtlasPageIsAClearError) {
+TEST_F(GpuSceneTest, AGroupLargerThanAnAtlasPageIsSplitOverPagesAndStaysExact) {
   GpuRendererOptions small;
   small.atlas_size = 320;  // grown to the 320x240 grid; the 20 overlapping tiles need more than one page
-  auto s = GpuScorer::create(*ctx_, scene_->lib, {}, {}, small);
-  ASSERT_TRUE(s.ok());
-  scorer_ = std::move(s).value();
-  auto obs = prepare_observed(scene_->frame, 2);
-  auto r = scorer_->score_scene(*obs, hypotheses(), {});
-  ASSERT_FALSE(r.ok());
-  EXPECT_THAT(r.message(), ::testing::HasSubstr("does not fit one atlas page"));
-  EXPECT_TRUE(scorer_->score(*obs, hypotheses()).ok());  // plain evidence pages freely
+  compare(2, small, {});
+  EXPECT_GT(scorer_->last_stats().pages, 1);
 }
 
 TEST_F(GpuSceneTest, OverlapGroupsStayWholeOnOnePageEachWhenTheAtlasIsSmall) {
