@@ -1,0 +1,141 @@
+// Point-to-plane ICP on the real Stanford bunny scans (PCL test data): recovery of random rigid transforms of
+// bun0, and bun0 -> bun4 cross-checked against PCL's own point-to-plane ICP.
+#include <gtest/gtest.h>
+
+#include <pcl/point_types.h>
+#include <pcl/registration/icp.h>
+
+#include <random>
+
+#include "core/model_io.hpp"
+#include "match/icp.hpp"
+
+using namespace hvs;
+using namespace hvs::match;
+
+namespace {
+
+Model load(const char* name) {
+  auto m = load_pcd(std::string(HVS_SHARED_DATA) + "/pcl_test/" + name);
+  if (!m) ADD_FAILURE() << m.message();
+  return m ? std::move(m).value() : Model{};
+}
+
+double angle_deg(const Eigen::Matrix3d& a, const Eigen::Matrix3d& b) {
+  return Eigen::AngleAxisd(a.transpose() * b).angle() * 180 / M_PI;
+}
+
+std::vector<Eigen::Vector3f> transformed(const std::vector<Eigen::Vector3f>& pts, const Pose& T) {
+  std::vector<Eigen::Vector3f> out;
+  for (const auto& p : pts) out.push_back((T * p.cast<double>()).cast<float>());
+  return out;
+}
+
+pcl::PointNormal point_normal(const Eigen::Vector3f& p, const Eigen::Vector3f& n) {
+  pcl::PointNormal q;
+  q.x = p.x(), q.y = p.y(), q.z = p.z();
+  q.normal_x = n.x(), q.normal_y = n.y(), q.normal_z = n.z();
+  return q;
+}
+
+}  // namespace
+
+TEST(Icp, DefaultsAreValid) { EXPECT_TRUE(IcpParams{}.validate().ok()); }
+
+TEST(Icp, RecoversRandomTransformsOfTheBunny) {
+  const Model bun0 = load("bun0.pcd");
+  ASSERT_EQ(bun0.positions.size(), 397u);
+  auto target = IcpTarget::create(bun0.positions, bun0.normals);  // the file's own normals
+  ASSERT_TRUE(target.ok()) << target.message();
+  std::mt19937 rng(42);
+  std::uniform_real_distribution<double> angle(10, 20), u(-1, 1), shift(0.02, 0.04);
+  IcpParams p;
+  p.max_correspondence_m = 0.05;
+  for (int trial = 0; trial < 10; ++trial) {
+    const Eigen::Vector3d axis = Eigen::Vector3d(u(rng), u(rng), u(rng)).normalized();
+    const Eigen::Vector3d dir = Eigen::Vector3d(u(rng), u(rng), u(rng)).normalized();
+    const Pose truth{Eigen::AngleAxisd(angle(rng) * M_PI / 180, axis).toRotationMatrix(), dir * shift(rng)};
+    // The source is the bunny moved by truth^-1, so truth takes it back onto the target.
+    const auto source = transformed(bun0.positions, truth.inverse());
+    auto r = icp_point_to_plane(source, *target, Pose{}, p);
+    ASSERT_TRUE(r.ok()) << r.message();
+    EXPECT_TRUE(r->converged) << "trial " << trial;
+    EXPECT_LT((r->T_target_source.t - truth.t).norm(), 0.001) << "trial " << trial;
+    EXPECT_LT(angle_deg(r->T_target_source.R, truth.R), 0.5) << "trial " << trial;
+    EXPECT_GT(r->fitness, 0.99);
+    EXPECT_LT(r->inlier_rmse, 1e-4);
+  }
+}
+
+TEST(Icp, Bun0ToBun4MatchesPcl) {
+  const Model bun0 = load("bun0.pcd"), bun4 = load("bun4.pcd");
+  // The same PCA normals (12 neighbours) for both implementations.
+  const auto n4 = pca_normals(bun4.positions, 12);
+  auto target = IcpTarget::create(bun4.positions, n4);
+  ASSERT_TRUE(target.ok());
+  IcpParams p;
+  p.max_correspondence_m = 0.05;
+  p.max_iterations = 100;
+  p.rotation_epsilon_rad = 1e-7;
+  p.translation_epsilon_m = 1e-8;
+  auto ours = icp_point_to_plane(bun0.positions, *target, Pose{}, p);
+  ASSERT_TRUE(ours.ok()) << ours.message();
+
+  pcl::PointCloud<pcl::PointNormal>::Ptr src(new pcl::PointCloud<pcl::PointNormal>), tgt(new pcl::PointCloud<pcl::PointNormal>);
+  for (size_t i = 0; i < bun0.positions.size(); ++i) {
+    src->push_back(point_normal(bun0.positions[i], bun0.normals[i]));
+  }
+  for (size_t i = 0; i < bun4.positions.size(); ++i) {
+    tgt->push_back(point_normal(bun4.positions[i], n4[i]));
+  }
+  pcl::IterativeClosestPointWithNormals<pcl::PointNormal, pcl::PointNormal> icp;
+  icp.setInputSource(src);
+  icp.setInputTarget(tgt);
+  icp.setMaxCorrespondenceDistance(0.05);
+  icp.setMaximumIterations(100);
+  icp.setTransformationEpsilon(1e-12);
+  icp.setEuclideanFitnessEpsilon(1e-12);
+  pcl::PointCloud<pcl::PointNormal> aligned;
+  icp.align(aligned);
+  ASSERT_TRUE(icp.hasConverged());
+  const Eigen::Matrix4d ref = icp.getFinalTransformation().cast<double>();
+  const double dt = (ours->T_target_source.t - ref.block<3, 1>(0, 3)).norm();
+  const double dr = angle_deg(ours->T_target_source.R, ref.block<3, 3>(0, 0));
+  RecordProperty("translation_difference_mm", std::to_string(dt * 1000));
+  RecordProperty("rotation_difference_deg", std::to_string(dr));
+  std::printf("bun0->bun4: ours t=(%.4f %.4f %.4f) fitness %.3f rmse %.5f it %d; PCL t=(%.4f %.4f %.4f); |dt| %.3f mm, dR %.3f deg\n",
+              ours->T_target_source.t.x(), ours->T_target_source.t.y(), ours->T_target_source.t.z(), ours->fitness,
+              ours->inlier_rmse, ours->iterations, ref(0, 3), ref(1, 3), ref(2, 3), dt * 1000, dr);
+  // Both minimise the same point-to-plane objective over the same pairs rule: the same minimum.
+  EXPECT_LT(dt, 0.001);
+  EXPECT_LT(dr, 0.2);
+  // And the registration is not the identity: bun4 is the scan 45 degrees around.
+  EXPECT_GT(Eigen::AngleAxisd(ours->T_target_source.R).angle() * 180 / M_PI, 2.0);
+}
+
+TEST(Icp, BadInput) {
+  auto t = IcpTarget::create({{0, 0, 0}, {1, 0, 0}});
+  ASSERT_FALSE(t.ok());
+  EXPECT_NE(t.message().find("at least 3 points"), std::string::npos) << t.message();
+  auto t2 = IcpTarget::create({{0, 0, 0}, {1, 0, 0}, {0, 1, 0}}, {{0, 0, 1}});
+  ASSERT_FALSE(t2.ok());
+  EXPECT_NE(t2.message().find("1 normals for 3 points"), std::string::npos) << t2.message();
+  auto tg = IcpTarget::create({{0, 0, 0}, {1, 0, 0}, {0, 1, 0}, {1, 1, 0}});
+  ASSERT_TRUE(tg.ok()) << tg.message();
+  auto e1 = icp_point_to_plane({}, *tg, Pose{});
+  ASSERT_FALSE(e1.ok());
+  EXPECT_NE(e1.message().find("source has no points"), std::string::npos);
+  auto e2 = icp_point_to_plane({{0, std::numeric_limits<float>::infinity(), 0}}, *tg, Pose{});
+  ASSERT_FALSE(e2.ok());
+  EXPECT_NE(e2.message().find("source point 0 is not finite"), std::string::npos) << e2.message();
+  IcpParams p;
+  p.max_correspondence_m = 0;
+  auto e3 = icp_point_to_plane({{0, 0, 0}}, *tg, Pose{}, p);
+  ASSERT_FALSE(e3.ok());
+  EXPECT_NE(e3.message().find("max_correspondence_m must be finite and > 0"), std::string::npos) << e3.message();
+  Pose skew;
+  skew.R(0, 1) = 0.5;
+  auto e4 = icp_point_to_plane({{0, 0, 0}}, *tg, skew);
+  ASSERT_FALSE(e4.ok());
+  EXPECT_NE(e4.message().find("initial pose"), std::string::npos) << e4.message();
+}
