@@ -11,6 +11,9 @@ add_library(hvs_match
   cluster.cpp
   plane.cpp
   icp.cpp
+  resting.cpp
+  candidates.cpp
+  ppf.cpp
 )
 add_library(hvs::match ALIAS hvs_match)
 target_include_directories(hvs_match PUBLIC ${PROJECT_SOURCE_DIR})

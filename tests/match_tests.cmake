@@ -13,3 +13,4 @@ foreach(t test_cluster_plane test_icp)
 endforeach()
 # GCC 12 false positive inside Eigen::umeyama as instantiated by PCL's ICP (Umeyama.h:151).
 target_compile_options(test_icp PRIVATE -Wno-array-bounds)
+hvs_add_test(test_candidates_lmo SOURCES match/test_candidates_lmo.cpp LIBS hvs::match)

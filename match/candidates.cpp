@@ -1,0 +1,216 @@
+#include "match/candidates.hpp"
+
+#include <Eigen/Geometry>
+#include <algorithm>
+#include <cmath>
+#include <numeric>
+
+#include "match/detail/kdtree.hpp"
+
+namespace hvs::match {
+namespace {
+
+Status check_segment(const std::vector<Eigen::Vector3f>& pts) {
+  if (pts.size() < 10) return Error{"candidates: the segment has " + std::to_string(pts.size()) + " points (need >= 10)"};
+  for (size_t i = 0; i < pts.size(); ++i)
+    if (!pts[i].allFinite()) return Error{"candidates: segment point " + std::to_string(i) + " is not finite"};
+  return Status::Ok();
+}
+
+std::vector<Eigen::Vector3f> subsample(const std::vector<Eigen::Vector3f>& pts, double voxel) {
+  std::vector<Eigen::Vector3f> out;
+  for (int i : voxel_subsample(pts, voxel)) out.push_back(pts[i]);
+  return out;
+}
+
+// The 24 proper rotations of the cube: each axis permutation with signs, determinant +1.
+std::vector<Eigen::Matrix3d> cube_rotations() {
+  std::vector<Eigen::Matrix3d> out;
+  int perm[3] = {0, 1, 2};
+  do {
+    for (int s = 0; s < 8; ++s) {
+      Eigen::Matrix3d R = Eigen::Matrix3d::Zero();
+      for (int r = 0; r < 3; ++r) R(r, perm[r]) = (s >> r) & 1 ? -1 : 1;
+      if (R.determinant() > 0) out.push_back(R);
+    }
+  } while (std::next_permutation(perm, perm + 3));
+  return out;
+}
+
+Candidate to_candidate(const CandidateModel& m, const IcpResult& r, int iterations, int start) {
+  Candidate c;
+  c.model_id = m.model_id;
+  c.T_cam_model = r.T_target_source.inverse();
+  c.fitness = r.fitness, c.inlier_rmse = r.inlier_rmse, c.iterations = iterations, c.converged = r.converged;
+  c.start = start;
+  return c;
+}
+
+bool better(const Candidate& a, const Candidate& b) {
+  return a.fitness != b.fitness ? a.fitness > b.fitness : a.inlier_rmse < b.inlier_rmse;
+}
+
+// Fraction of the model's camera-facing sample points with a segment point within `max_d`.
+double coverage(const CandidateModel& m, const detail::KdTree& seg_tree, const Pose& T_cam_model, double max_d) {
+  const auto& mp = m.target.points();
+  const auto& mn = m.target.normals();
+  size_t facing = 0, covered = 0;
+  const float max_d2 = static_cast<float>(max_d * max_d);
+  for (size_t i = 0; i < mp.size(); ++i) {
+    const Eigen::Vector3d x = T_cam_model * mp[i].cast<double>();
+    if ((T_cam_model.R * mn[i].cast<double>()).dot(x) >= 0) continue;  // faces away from the camera at 0
+    ++facing;
+    size_t j;
+    float d2;
+    covered += seg_tree.nearest(x.cast<float>(), j, d2) && d2 <= max_d2;
+  }
+  return facing ? static_cast<double>(covered) / static_cast<double>(facing) : 0.0;
+}
+
+IcpParams icp_params(const CandidateParams& p, bool fine) {
+  IcpParams ip;
+  ip.max_correspondence_m = fine ? p.fine_max_correspondence_m : p.coarse_max_correspondence_m;
+  ip.max_iterations = fine ? p.fine_max_iterations : p.coarse_iterations;
+  ip.reject_backfacing = p.reject_backfacing;
+  return ip;
+}
+
+}  // namespace
+
+Status CandidateModelParams::validate() const {
+  if (Status s = detail::require_positive("candidate model: voxel_m", voxel_m); !s) return s;
+  return resting.validate();
+}
+
+Result<CandidateModel> CandidateModel::create(const Model& model, const CandidateModelParams& p) {
+  if (Status s = p.validate(); !s) return s.error();
+  if (model.positions.size() < 4 || model.normals.size() != model.positions.size())
+    return Error{"candidate model: model " + std::to_string(model.id) + " needs >= 4 vertices with one normal each"};
+  CandidateModel m;
+  m.model_id = model.id;
+  m.diameter = model.diameter;
+  std::vector<Eigen::Vector3f> pts, nrm;
+  for (int i : voxel_subsample(model.positions, p.voxel_m)) pts.push_back(model.positions[i]), nrm.push_back(model.normals[i]);
+  auto target = IcpTarget::create(std::move(pts), std::move(nrm));
+  if (!target) return Error{"candidate model: " + target.message()};
+  m.target = std::move(target).value();
+  m.centre_of_mass = match::centre_of_mass(model);
+  auto rest = resting_orientations(model, p.resting);
+  if (!rest) return rest.error();
+  m.resting = std::move(rest).value();
+  return m;
+}
+
+Status CandidateParams::validate() const {
+  auto at_least = [](const char* what, int v, int lo) -> Status {
+    if (v >= lo) return Status::Ok();
+    return Error{std::string("candidates: ") + what + " must be >= " + std::to_string(lo) + " (got " + std::to_string(v) + ")"};
+  };
+  if (Status s = at_least("rotations_about_normal", rotations_about_normal, 1); !s) return s;
+  if (Status s = at_least("coarse_iterations", coarse_iterations, 1); !s) return s;
+  if (Status s = at_least("refine_best", refine_best, 1); !s) return s;
+  if (Status s = at_least("top_k", top_k, 1); !s) return s;
+  if (Status s = at_least("fine_max_iterations", fine_max_iterations, 1); !s) return s;
+  for (auto [what, v] : {std::pair{"candidates: coarse_max_correspondence_m", coarse_max_correspondence_m},
+                         {"candidates: fine_max_correspondence_m", fine_max_correspondence_m},
+                         {"candidates: segment_voxel_m", segment_voxel_m},
+                         {"candidates: duplicate_translation_m", duplicate_translation_m},
+                         {"candidates: duplicate_rotation_rad", duplicate_rotation_rad}})
+    if (Status s = detail::require_positive(what, v); !s) return s;
+  return Status::Ok();
+}
+
+std::vector<Pose> start_poses(const std::vector<Eigen::Vector3f>& seg, const CandidateModel& m,
+                              const std::optional<Plane>& support, int n_rot) {
+  Eigen::Vector3d c = Eigen::Vector3d::Zero();
+  for (const auto& q : seg) c += q.cast<double>();
+  c /= static_cast<double>(std::max<size_t>(seg.size(), 1));
+  const Eigen::Vector3d view = c.normalized();  // camera -> segment
+  const auto& mp = m.target.points();
+  const auto& mn = m.target.normals();
+  // Translation putting the centroid of the model points that face the camera over the segment centroid.
+  auto place = [&](const Eigen::Matrix3d& R) {
+    Eigen::Vector3d vis = Eigen::Vector3d::Zero();
+    int n = 0;
+    for (size_t i = 0; i < mp.size(); ++i)
+      if ((R * mn[i].cast<double>()).dot(view) < 0) vis += mp[i].cast<double>(), ++n;
+    const Eigen::Vector3d anchor = n ? Eigen::Vector3d(vis / n) : m.centre_of_mass;
+    return Eigen::Vector3d(c - R * anchor);
+  };
+  std::vector<Pose> out;
+  if (!support) {
+    for (const auto& R : cube_rotations()) out.push_back({R, place(R)});
+    return out;
+  }
+  const Eigen::Vector3d up = support->normal;
+  for (const auto& rest : m.resting) {
+    // The face's outward normal points down into the plane: down -> -up.
+    const Eigen::Matrix3d R0 = Eigen::Quaterniond::FromTwoVectors(rest.down, -up).toRotationMatrix();
+    for (int k = 0; k < n_rot; ++k) {
+      const Eigen::Matrix3d R = Eigen::AngleAxisd(2 * M_PI * k / n_rot, up).toRotationMatrix() * R0;
+      Eigen::Vector3d t = place(R);
+      // Model point x sits at height up . (R x + t) + d; the face (x . down = offset) must be at height 0.
+      t += up * (rest.support_offset_m - support->d - up.dot(t));
+      out.push_back({R, t});
+    }
+  }
+  return out;
+}
+
+Result<Candidate> refine_candidate(const std::vector<Eigen::Vector3f>& segment_points, const CandidateModel& m,
+                                   const Pose& T_cam_model, const CandidateParams& p) {
+  if (Status s = p.validate(); !s) return s.error();
+  if (Status s = check_segment(segment_points); !s) return s.error();
+  const auto seg = subsample(segment_points, p.segment_voxel_m);
+  auto r = icp_point_to_plane(seg, m.target, T_cam_model.inverse(), icp_params(p, true), Eigen::Vector3d::Zero());
+  if (!r) return r.error();
+  Candidate c = to_candidate(m, *r, r->iterations, -1);
+  c.model_coverage = coverage(m, detail::KdTree(seg), c.T_cam_model, p.fine_max_correspondence_m);
+  return c;
+}
+
+Result<std::vector<Candidate>> icp_candidates(const std::vector<Eigen::Vector3f>& segment_points,
+                                              const CandidateModel& m, const std::optional<Plane>& support,
+                                              const CandidateParams& p) {
+  if (Status s = p.validate(); !s) return s.error();
+  if (Status s = check_segment(segment_points); !s) return s.error();
+  const auto seg = subsample(segment_points, p.segment_voxel_m);
+  const Eigen::Vector3d eye = Eigen::Vector3d::Zero();  // the camera, in the segment's frame
+
+  // 1. Every start: a few coarse iterations.
+  const std::vector<Pose> starts = start_poses(seg, m, support, p.rotations_about_normal);
+  std::vector<Candidate> coarse;
+  for (size_t s = 0; s < starts.size(); ++s) {
+    auto r = icp_point_to_plane(seg, m.target, starts[s].inverse(), icp_params(p, false), eye);
+    if (!r) return r.error();
+    coarse.push_back(to_candidate(m, *r, r->iterations, static_cast<int>(s)));
+  }
+  std::vector<size_t> order(coarse.size());
+  std::iota(order.begin(), order.end(), 0);
+  std::stable_sort(order.begin(), order.end(), [&](size_t a, size_t b) { return better(coarse[a], coarse[b]); });
+
+  // 2. The best K continue to convergence with the fine pairing distance.
+  std::vector<Candidate> out;
+  for (size_t k = 0; k < order.size() && k < static_cast<size_t>(p.refine_best); ++k) {
+    const Candidate& c = coarse[order[k]];
+    auto r = icp_point_to_plane(seg, m.target, c.T_cam_model.inverse(), icp_params(p, true), eye);
+    if (!r) return r.error();
+    out.push_back(to_candidate(m, *r, c.iterations + r->iterations, c.start));
+  }
+  // 3. Best first, duplicates (same pose from different starts) once.
+  std::stable_sort(out.begin(), out.end(), better);
+  std::vector<Candidate> unique;
+  for (const auto& c : out) {
+    bool dup = false;
+    for (const auto& u : unique)
+      dup = dup || ((c.T_cam_model.t - u.T_cam_model.t).norm() < p.duplicate_translation_m &&
+                    Eigen::AngleAxisd(c.T_cam_model.R.transpose() * u.T_cam_model.R).angle() < p.duplicate_rotation_rad);
+    if (!dup) unique.push_back(c);
+  }
+  if (unique.size() > static_cast<size_t>(p.top_k)) unique.resize(p.top_k);
+  const detail::KdTree seg_tree(seg);
+  for (auto& c : unique) c.model_coverage = coverage(m, seg_tree, c.T_cam_model, p.fine_max_correspondence_m);
+  return unique;
+}
+
+}  // namespace hvs::match

@@ -1,0 +1,85 @@
+#pragma once
+// Object hypotheses for one segment and one model by multi-start ICP: the model's resting orientations on the
+// support plane x N rotations about its normal, each start run a few iterations, the best K refined.
+#include <Eigen/Core>
+#include <optional>
+#include <vector>
+
+#include "core/model.hpp"
+#include "core/pose.hpp"
+#include "match/icp.hpp"
+#include "match/plane.hpp"
+#include "match/resting.hpp"
+
+namespace hvs::match {
+
+/// A model prepared once for matching: a voxel sample of its vertices with their normals in a kD-tree,
+/// its centre of mass and resting orientations.
+struct CandidateModelParams {
+  double voxel_m = 0.004;  ///< model sample spacing [m]
+  RestingParams resting;   ///< how resting orientations are found
+
+  Status validate() const;
+};
+
+struct CandidateModel {
+  int model_id = 0;
+  double diameter = 0;                        ///< [m]
+  IcpTarget target;                           ///< sampled model points + normals (model frame)
+  Eigen::Vector3d centre_of_mass = Eigen::Vector3d::Zero();
+  std::vector<RestingOrientation> resting;    ///< largest faces first
+
+  /// Errors: bad params, a model without vertices or normals, a hull that cannot be built.
+  static Result<CandidateModel> create(const Model& model, const CandidateModelParams& params = {});
+};
+
+struct CandidateParams {
+  int rotations_about_normal = 12;            ///< N starts per resting orientation, 360/N degrees apart
+  int coarse_iterations = 5;                  ///< ICP iterations every start gets
+  int refine_best = 3;                        ///< K starts (best fitness after the coarse run) refined
+  int top_k = 3;                              ///< candidates returned at most
+  double coarse_max_correspondence_m = 0.03;  ///< pairing distance of the coarse iterations [m]
+  double fine_max_correspondence_m = 0.01;    ///< pairing distance of the refinement and the scores [m]
+  int fine_max_iterations = 50;               ///< refinement iterations at most
+  double segment_voxel_m = 0.004;             ///< segment points are subsampled on this grid [m]
+  bool reject_backfacing = true;              ///< pair only with model points facing the camera
+  double duplicate_translation_m = 0.005;     ///< refined poses closer than this ...
+  double duplicate_rotation_rad = 0.0873;     ///< ... and this (5 deg) count once
+
+  Status validate() const;
+};
+
+enum class Generator { MultiStartIcp, PointPairFeatures };
+
+struct Candidate {
+  int model_id = 0;
+  Pose T_cam_model;          ///< model -> camera
+  double fitness = 0;        ///< fraction of segment points with a model point within fine_max_correspondence_m
+  double inlier_rmse = 0;    ///< over those points [m]
+  double model_coverage = 0; ///< fraction of the model sample points facing the camera (normal test only, no
+                             ///< occlusion) with a segment point within fine_max_correspondence_m: low when a
+                             ///< small segment fits on a large model
+  int iterations = 0;        ///< ICP iterations, coarse + refinement
+  bool converged = false;    ///< the refinement met the ICP epsilons
+  int start = -1;            ///< index into the start poses; -1 for other generators
+  Generator generator = Generator::MultiStartIcp;
+};
+
+/// The start poses (T_cam_model): with a support plane (normal towards the camera), each resting orientation
+/// turned so its face lies on the plane, times N rotations about the plane normal; without one, the 24
+/// rotations of the cube group. Each start is placed so that the centroid of its camera-facing model points
+/// sits over the segment centroid (along the plane, then dropped onto the plane when there is one).
+std::vector<Pose> start_poses(const std::vector<Eigen::Vector3f>& segment_points, const CandidateModel& model,
+                              const std::optional<Plane>& support, int rotations_about_normal);
+
+/// Multi-start ICP of the segment (camera frame [m]) against the model; candidates by fitness (then RMSE),
+/// at most top_k. Errors: bad params, fewer than 10 segment points, NaN point.
+Result<std::vector<Candidate>> icp_candidates(const std::vector<Eigen::Vector3f>& segment_points,
+                                              const CandidateModel& model, const std::optional<Plane>& support,
+                                              const CandidateParams& params = {});
+
+/// Refines a given pose with the fine ICP settings of `params` and scores it like icp_candidates does.
+Result<Candidate> refine_candidate(const std::vector<Eigen::Vector3f>& segment_points, const CandidateModel& model,
+                                   const Pose& T_cam_model, const CandidateParams& params = {});
+
+}  // namespace hvs::match
