@@ -89,8 +89,24 @@ Result<CandidateModel> CandidateModel::create(const Model& model, const Candidat
   CandidateModel m;
   m.model_id = model.id;
   m.diameter = model.diameter;
+  // Vertices plus, on triangles longer than a voxel, a barycentric grid (normals interpolated): a CAD box of
+  // 12 triangles becomes a dense surface sample too. Then one point per voxel.
+  std::vector<Eigen::Vector3f> all = model.positions, all_n = model.normals;
+  for (size_t t = 0; t + 2 < model.indices.size(); t += 3) {
+    const uint32_t ia = model.indices[t], ib = model.indices[t + 1], ic = model.indices[t + 2];
+    const Eigen::Vector3f a = model.positions[ia], b = model.positions[ib], c = model.positions[ic];
+    const double longest = std::max({(b - a).norm(), (c - b).norm(), (a - c).norm()});
+    const int n = static_cast<int>(std::ceil(longest / p.voxel_m));
+    if (n <= 1) continue;
+    for (int i = 0; i <= n; ++i)
+      for (int j = 0; i + j <= n; ++j) {
+        const float u = static_cast<float>(i) / n, v = static_cast<float>(j) / n;
+        all.push_back(a + u * (b - a) + v * (c - a));
+        all_n.push_back(((1 - u - v) * model.normals[ia] + u * model.normals[ib] + v * model.normals[ic]).normalized());
+      }
+  }
   std::vector<Eigen::Vector3f> pts, nrm;
-  for (int i : voxel_subsample(model.positions, p.voxel_m)) pts.push_back(model.positions[i]), nrm.push_back(model.normals[i]);
+  for (int i : voxel_subsample(all, p.voxel_m)) pts.push_back(all[i]), nrm.push_back(all_n[i]);
   auto target = IcpTarget::create(std::move(pts), std::move(nrm));
   if (!target) return Error{"candidate model: " + target.message()};
   m.target = std::move(target).value();

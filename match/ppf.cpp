@@ -1,25 +1,63 @@
 #include "match/ppf.hpp"
 
-#include <pcl/features/ppf.h>
-#include <pcl/point_types.h>
-#include <pcl/registration/ppf_registration.h>
-
+#include <Eigen/Geometry>
+#include <algorithm>
 #include <cmath>
+
+#include "match/detail/kdtree.hpp"
 
 namespace hvs::match {
 
 struct PpfModel::Impl {
-  pcl::PointCloud<pcl::PointNormal>::Ptr cloud{new pcl::PointCloud<pcl::PointNormal>};
-  pcl::PPFHashMapSearch::Ptr hash;
+  std::vector<Eigen::Vector3f> points, normals;
+  struct Entry {
+    uint32_t key;
+    uint32_t reference;  // model reference point
+    float alpha;         // angle of the pair's second point about the reference frame's x axis
+  };
+  std::vector<Entry> table;  // sorted by key
+  double distance_step = 0, angle_step = 0;
+  int angle_bins = 0;
 };
 
 namespace {
 
-pcl::PointNormal point_normal(const Eigen::Vector3f& p, const Eigen::Vector3f& n) {
-  pcl::PointNormal q;
-  q.x = p.x(), q.y = p.y(), q.z = p.z();
-  q.normal_x = n.x(), q.normal_y = n.y(), q.normal_z = n.z();
-  return q;
+constexpr double kPi = 3.14159265358979323846;
+
+double angle(const Eigen::Vector3f& a, const Eigen::Vector3f& b) {
+  return std::acos(std::clamp(static_cast<double>(a.dot(b)), -1.0, 1.0));
+}
+
+// Equation (1): F(m1, m2) = (|d|, angle(n1, d), angle(n2, d), angle(n1, n2)), discretised into one key.
+bool feature_key(const Eigen::Vector3f& p1, const Eigen::Vector3f& n1, const Eigen::Vector3f& p2,
+                 const Eigen::Vector3f& n2, const PpfModel::Impl& m, uint32_t& key) {
+  const Eigen::Vector3f d = p2 - p1;
+  const float len = d.norm();
+  if (len <= 0) return false;
+  const Eigen::Vector3f u = d / len;
+  const auto q = [&](double a) { return static_cast<uint32_t>(std::min<double>(a / m.angle_step, m.angle_bins - 1)); };
+  const uint32_t fd = static_cast<uint32_t>(len / m.distance_step);
+  const uint32_t na = static_cast<uint32_t>(m.angle_bins);
+  key = ((fd * na + q(angle(n1, u))) * na + q(angle(n2, u))) * na + q(angle(n1, n2));
+  return true;
+}
+
+// The local frame of a reference point (section 3.3): p to the origin, n onto +x.
+struct RefFrame {
+  Eigen::Matrix3f R;
+  Eigen::Vector3f p;
+  RefFrame(const Eigen::Vector3f& p_, const Eigen::Vector3f& n) : R(Eigen::Quaternionf::FromTwoVectors(n, Eigen::Vector3f::UnitX())), p(p_) {}
+  float alpha(const Eigen::Vector3f& q) const {
+    const Eigen::Vector3f t = R * (q - p);
+    return std::atan2(t.z(), t.y());
+  }
+};
+
+Pose pose_from(const RefFrame& s, const RefFrame& m, double alpha) {
+  // Equation (2): s_i = T_s^-1 Rx(alpha) T_m m_i, with alpha = alpha_s - alpha_m in our sign convention.
+  const Eigen::Matrix3d R = s.R.cast<double>().transpose() * Eigen::AngleAxisd(alpha, Eigen::Vector3d::UnitX()).toRotationMatrix() *
+                            m.R.cast<double>();
+  return {R, s.p.cast<double>() - R * m.p.cast<double>()};
 }
 
 }  // namespace
@@ -32,8 +70,11 @@ Status PpfParams::validate() const {
                          {"ppf: position_cluster_fraction", position_cluster_fraction},
                          {"ppf: rotation_cluster_rad", rotation_cluster_rad}})
     if (Status s = detail::require_positive(what, v); !s) return s;
+  if (angle_step_rad > kPi) return Error{"ppf: angle_step_rad must be <= pi"};
+  if (distance_step_fraction < 0.005) return Error{"ppf: distance_step_fraction must be >= 0.005"};
   if (scene_reference_sampling < 1) return Error{"ppf: scene_reference_sampling must be >= 1"};
   if (normal_neighbours < 3) return Error{"ppf: normal_neighbours must be >= 3"};
+  if (max_candidates < 1) return Error{"ppf: max_candidates must be >= 1"};
   return Status::Ok();
 }
 
@@ -43,17 +84,24 @@ Result<PpfModel> PpfModel::create(const Model& model, const PpfParams& p) {
     return Error{"ppf: model " + std::to_string(model.id) + " needs one normal per vertex and a diameter"};
   auto impl = std::make_shared<Impl>();
   for (int i : voxel_subsample(model.positions, p.model_voxel_fraction * model.diameter))
-    impl->cloud->push_back(point_normal(model.positions[i], model.normals[i]));
-  if (impl->cloud->size() < 10) return Error{"ppf: the model sample has fewer than 10 points"};
-  // Features of every ordered point pair of the model, stored in PCL's hash map.
-  pcl::PointCloud<pcl::PPFSignature>::Ptr features(new pcl::PointCloud<pcl::PPFSignature>);
-  pcl::PPFEstimation<pcl::PointNormal, pcl::PointNormal, pcl::PPFSignature> est;
-  est.setInputCloud(impl->cloud);
-  est.setInputNormals(impl->cloud);
-  est.compute(*features);
-  impl->hash.reset(new pcl::PPFHashMapSearch(static_cast<float>(p.angle_step_rad),
-                                             static_cast<float>(p.distance_step_fraction * model.diameter)));
-  impl->hash->setInputFeatureCloud(features);
+    impl->points.push_back(model.positions[i]), impl->normals.push_back(model.normals[i].normalized());
+  if (impl->points.size() < 10) return Error{"ppf: the model sample has fewer than 10 points"};
+  if (impl->points.size() > 20000) return Error{"ppf: the model sample has more than 20000 points; raise model_voxel_fraction"};
+  impl->distance_step = p.distance_step_fraction * model.diameter;
+  impl->angle_step = p.angle_step_rad;
+  impl->angle_bins = static_cast<int>(std::ceil(kPi / p.angle_step_rad)) + 1;
+  // Section 3.2: the global model description, every ordered pair of sampled points.
+  const size_t n = impl->points.size();
+  impl->table.reserve(n * (n - 1));
+  for (size_t i = 0; i < n; ++i) {
+    const RefFrame f(impl->points[i], impl->normals[i]);
+    for (size_t j = 0; j < n; ++j) {
+      uint32_t key;
+      if (i == j || !feature_key(impl->points[i], impl->normals[i], impl->points[j], impl->normals[j], *impl, key)) continue;
+      impl->table.push_back({key, static_cast<uint32_t>(i), f.alpha(impl->points[j])});
+    }
+  }
+  std::sort(impl->table.begin(), impl->table.end(), [](const auto& a, const auto& b) { return a.key < b.key; });
   PpfModel m;
   m.model_id_ = model.id, m.diameter_ = model.diameter, m.params_ = p;
   m.impl_ = std::move(impl);
@@ -66,35 +114,81 @@ Result<std::vector<Candidate>> ppf_candidates(const std::vector<Eigen::Vector3f>
   if (ppf.model_id() != model.model_id)
     return Error{"ppf: the PPF model is model " + std::to_string(ppf.model_id()) + " but the ICP model is " +
                  std::to_string(model.model_id)};
-  if (segment_points.size() < 10) return Error{"ppf: the segment has " + std::to_string(segment_points.size()) + " points (need >= 10)"};
+  if (segment_points.size() < 10)
+    return Error{"ppf: the segment has " + std::to_string(segment_points.size()) + " points (need >= 10)"};
   for (size_t i = 0; i < segment_points.size(); ++i)
     if (!segment_points[i].allFinite()) return Error{"ppf: segment point " + std::to_string(i) + " is not finite"};
   const PpfParams& p = ppf.params();
+  const PpfModel::Impl& m = ppf.impl();
   std::vector<Eigen::Vector3f> seg;
   for (int i : voxel_subsample(segment_points, p.scene_voxel_fraction * ppf.diameter())) seg.push_back(segment_points[i]);
   if (seg.size() < 10) return std::vector<Candidate>{};
   const auto normals = pca_normals(seg, p.normal_neighbours, Eigen::Vector3f::Zero());
-  pcl::PointCloud<pcl::PointNormal>::Ptr scene(new pcl::PointCloud<pcl::PointNormal>);
-  for (size_t i = 0; i < seg.size(); ++i) scene->push_back(point_normal(seg[i], normals[i]));
+  const detail::KdTree tree(seg);
 
-  // Source = model, target = scene: the final transformation is T_cam_model.
-  pcl::PPFRegistration<pcl::PointNormal, pcl::PointNormal> reg;
-  reg.setSceneReferencePointSamplingRate(static_cast<unsigned>(p.scene_reference_sampling));
-  reg.setPositionClusteringThreshold(static_cast<float>(p.position_cluster_fraction * ppf.diameter()));
-  reg.setRotationClusteringThreshold(static_cast<float>(p.rotation_cluster_rad));
-  reg.setSearchMethod(ppf.impl().hash);
-  reg.setInputSource(ppf.impl().cloud);
-  reg.setInputTarget(scene);
-  pcl::PointCloud<pcl::PointNormal> aligned;
-  reg.align(aligned);
-  const Eigen::Matrix4d T = reg.getFinalTransformation().cast<double>();
-  if (!T.allFinite()) return std::vector<Candidate>{};
-  Pose pose{T.block<3, 3>(0, 0), T.block<3, 1>(0, 3)};
-  pose = pose.orthonormalized();
-  auto refined = refine_candidate(segment_points, model, pose, icp_params);
-  if (!refined) return refined.error();
-  refined->generator = Generator::PointPairFeatures;
-  return std::vector<Candidate>{*refined};
+  // Section 3.3: voting. Per scene reference point an accumulator over (model reference, angle bin).
+  struct Vote {
+    Pose pose;
+    int votes;
+  };
+  std::vector<Vote> votes;
+  const int n_alpha = static_cast<int>(std::ceil(2 * kPi / p.angle_step_rad));
+  std::vector<int> acc(m.points.size() * n_alpha);
+  std::vector<std::pair<size_t, float>> nb;
+  for (size_t r = 0; r < seg.size(); r += static_cast<size_t>(p.scene_reference_sampling)) {
+    std::fill(acc.begin(), acc.end(), 0);
+    const RefFrame fs(seg[r], normals[r]);
+    tree.radius(seg[r], static_cast<float>(ppf.diameter()), nb);
+    for (const auto& [i, d2] : nb) {
+      uint32_t key;
+      if (i == r || !feature_key(seg[r], normals[r], seg[i], normals[i], m, key)) continue;
+      const float alpha_s = fs.alpha(seg[i]);
+      auto lo = std::lower_bound(m.table.begin(), m.table.end(), key, [](const auto& e, uint32_t k) { return e.key < k; });
+      for (; lo != m.table.end() && lo->key == key; ++lo) {
+        double a = alpha_s - lo->alpha;  // rotation about x taking the model pair onto the scene pair
+        a -= 2 * kPi * std::floor((a + kPi) / (2 * kPi));  // wrap into [-pi, pi)
+        const int bin = std::clamp(static_cast<int>((a + kPi) / p.angle_step_rad), 0, n_alpha - 1);
+        ++acc[lo->reference * n_alpha + bin];
+      }
+    }
+    const auto best = std::max_element(acc.begin(), acc.end());
+    if (*best == 0) continue;
+    const size_t cell = static_cast<size_t>(best - acc.begin());
+    const size_t mr = cell / n_alpha;
+    const double alpha = (static_cast<double>(cell % n_alpha) + 0.5) * p.angle_step_rad - kPi;
+    votes.push_back({pose_from(fs, RefFrame(m.points[mr], m.normals[mr]), alpha), *best});
+  }
+
+  // Section 3.4: pose clustering; clusters ranked by their summed votes, represented by their best pose.
+  std::stable_sort(votes.begin(), votes.end(), [](const Vote& a, const Vote& b) { return a.votes > b.votes; });
+  struct Cluster {
+    Pose pose;
+    int votes;
+  };
+  std::vector<Cluster> clusters;
+  const double pos_th = p.position_cluster_fraction * ppf.diameter();
+  for (const auto& v : votes) {
+    bool joined = false;
+    for (auto& c : clusters)
+      if ((c.pose.t - v.pose.t).norm() < pos_th &&
+          Eigen::AngleAxisd(c.pose.R.transpose() * v.pose.R).angle() < p.rotation_cluster_rad) {
+        c.votes += v.votes, joined = true;
+        break;
+      }
+    if (!joined) clusters.push_back({v.pose, v.votes});
+  }
+  std::stable_sort(clusters.begin(), clusters.end(), [](const Cluster& a, const Cluster& b) { return a.votes > b.votes; });
+  if (clusters.size() > static_cast<size_t>(p.max_candidates)) clusters.resize(p.max_candidates);
+
+  std::vector<Candidate> out;
+  for (const auto& c : clusters) {
+    auto refined = refine_candidate(segment_points, model, c.pose.orthonormalized(), icp_params);
+    if (!refined) return refined.error();
+    refined->generator = Generator::PointPairFeatures;
+    out.push_back(*refined);
+  }
+  std::stable_sort(out.begin(), out.end(), [](const Candidate& a, const Candidate& b) { return a.fitness > b.fitness; });
+  return out;
 }
 
 }  // namespace hvs::match

@@ -1,6 +1,8 @@
 #pragma once
 // A global candidate generator for segments where the ICP starts do not converge: point-pair features
-// (Drost et al. 2010) voted through PCL's PPFRegistration, the winning pose refined by ICP.
+// (Drost, Ulrich, Navab, Ilic, "Model globally, match locally", CVPR 2010), the best-voted pose clusters
+// refined by ICP. Own implementation: PCL 1.13's PPFRegistration writes one element past its accumulator
+// rows (aux_size = floor(2 pi / step), bins up to that value) and corrupts the heap.
 #include <memory>
 #include <vector>
 
@@ -17,11 +19,12 @@ struct PpfParams {
   double position_cluster_fraction = 0.1;  ///< poses closer than this (x diameter) ...
   double rotation_cluster_rad = 0.5236;    ///< ... and this (30 deg) vote together
   int normal_neighbours = 12;              ///< PCA neighbourhood of the segment normals
+  int max_candidates = 3;                  ///< pose clusters (most votes first) refined and returned
 
   Status validate() const;
 };
 
-/// The model's point-pair feature hash table, built once per model (PCL types stay in the .cpp).
+/// The model's point-pair feature table (every ordered pair of its voxel sample), built once per model.
 class PpfModel {
  public:
   /// Errors: bad params, a model without normals or with fewer than 10 sampled points.
@@ -40,8 +43,11 @@ class PpfModel {
   std::shared_ptr<const Impl> impl_;
 };
 
-/// The best-voted PPF pose of the segment (camera frame [m], normals by PCA towards the camera), refined with
-/// refine_candidate(model, icp_params); one candidate (generator = PointPairFeatures) or none.
+/// Drost's voting over the segment (camera frame [m], normals by PCA towards the camera): every
+/// scene_reference_sampling-th point is a reference, paired with the points within one model diameter; the
+/// pose of each reference's best (model point, angle) cell is clustered with the others; the max_candidates
+/// clusters with most votes are refined with refine_candidate(icp_params) and returned best fitness first
+/// (generator = PointPairFeatures).
 /// Errors: bad params, fewer than 10 segment points, NaN point, models of different ids.
 Result<std::vector<Candidate>> ppf_candidates(const std::vector<Eigen::Vector3f>& segment_points, const PpfModel& ppf,
                                               const CandidateModel& model, const CandidateParams& icp_params = {});

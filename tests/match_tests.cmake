@@ -14,3 +14,5 @@ endforeach()
 # GCC 12 false positive inside Eigen::umeyama as instantiated by PCL's ICP (Umeyama.h:151).
 target_compile_options(test_icp PRIVATE -Wno-array-bounds)
 hvs_add_test(test_candidates_lmo SOURCES match/test_candidates_lmo.cpp LIBS hvs::match)
+hvs_add_test(test_candidates SOURCES match/test_candidates.cpp LIBS hvs::match)
+hvs_add_test(test_ppf SOURCES match/test_ppf.cpp LIBS hvs::match)

@@ -1,0 +1,114 @@
+// Resting orientations, start poses on a support plane and multi-start ICP on a synthetic box scene.
+#include <gtest/gtest.h>
+
+#include <Eigen/Geometry>
+
+#include "match/candidates.hpp"
+#include "tests/support/test_models.hpp"
+
+using namespace hvs;
+using namespace hvs::match;
+
+TEST(Candidates, DefaultsAreValid) {
+  EXPECT_TRUE(CandidateParams{}.validate().ok());
+  EXPECT_TRUE(CandidateModelParams{}.validate().ok());
+  EXPECT_TRUE(RestingParams{}.validate().ok());
+}
+
+TEST(Candidates, BoxRestsOnItsSixFacesLargestFirst) {
+  const Model box = test::make_box(1, 0.10, 0.05, 0.02);
+  EXPECT_NEAR(centre_of_mass(box).norm(), 0, 1e-9);
+  auto rest = resting_orientations(box);
+  ASSERT_TRUE(rest.ok()) << rest.message();
+  ASSERT_EQ(rest->size(), 6u);
+  for (int k = 0; k < 2; ++k) {  // the 0.2 x 0.1 faces: down = -+z, 5 cm from the centre to the nearest edge
+    EXPECT_NEAR(std::abs((*rest)[k].down.z()), 1, 1e-9);
+    EXPECT_NEAR((*rest)[k].support_offset_m, 0.02, 1e-6);
+    EXPECT_NEAR((*rest)[k].margin_m, 0.05, 1e-6);
+    EXPECT_NEAR((*rest)[k].face_area_m2, 0.02, 1e-6);
+  }
+  EXPECT_NEAR(std::abs((*rest)[5].down.x()), 1, 1e-9);  // the smallest faces last
+}
+
+TEST(Candidates, LeaningBoxDoesNotStandOnItsEnds) {
+  // A 10 x 10 x 30 cm box sheared so its top is 25 cm to the side: the centre of mass lies outside both end
+  // faces, so only the side faces are resting orientations.
+  Model m = test::make_box(2, 0.05, 0.05, 0.15);
+  for (auto& p : m.positions) p.x() += (p.z() + 0.15f) * (0.25f / 0.3f);
+  m.normals.clear();
+  ASSERT_TRUE(finalize_model(m, "leaning").ok());
+  auto rest = resting_orientations(m);
+  ASSERT_TRUE(rest.ok()) << rest.message();
+  EXPECT_EQ(rest->size(), 4u);
+  for (const auto& r : *rest) {
+    EXPECT_LT(std::abs(r.down.z()), 0.99) << r.down.transpose();
+    EXPECT_GT(r.margin_m, 0);
+  }
+}
+
+TEST(Candidates, StartsStandOnThePlaneAndIcpFindsTheBox) {
+  const Model box = test::make_box(3, 0.06, 0.04, 0.025);
+  auto model = CandidateModel::create(box, {.voxel_m = 0.004});
+  ASSERT_TRUE(model.ok()) << model.message();
+  // A table 0.8 m below and in front of the camera, tilted; the box stands on it turned 40 degrees.
+  Plane table;
+  table.normal = Eigen::Vector3d(0, -0.8, -0.6).normalized();  // towards the camera (origin)
+  const Eigen::Vector3d on_table(0.05, 0.3, 1.0);
+  table.d = -table.normal.dot(on_table);
+  const Eigen::Matrix3d R_rest = Eigen::Quaterniond::FromTwoVectors(Eigen::Vector3d(0, 0, -1), -table.normal).toRotationMatrix();
+  const Pose truth{Eigen::AngleAxisd(0.7, table.normal).toRotationMatrix() * R_rest, on_table + 0.025 * table.normal};
+  // The scene: the model's camera-facing sample points at the true pose.
+  std::vector<Eigen::Vector3f> seg;
+  for (size_t i = 0; i < model->target.points().size(); ++i) {
+    const Eigen::Vector3d x = truth * model->target.points()[i].cast<double>();
+    if ((truth.R * model->target.normals()[i].cast<double>()).dot(x) < 0) seg.push_back(x.cast<float>());
+  }
+  const auto starts = start_poses(seg, *model, table, 12);
+  EXPECT_EQ(starts.size(), 6u * 12u);
+  for (const auto& s : starts) {
+    double lowest = 1e9;
+    for (const auto& v : box.positions) lowest = std::min(lowest, table.signed_distance(s * v.cast<double>()));
+    EXPECT_NEAR(lowest, 0, 1e-6);
+  }
+  EXPECT_EQ(start_poses(seg, *model, std::nullopt, 12).size(), 24u);
+  auto c = icp_candidates(seg, *model, table);
+  ASSERT_TRUE(c.ok()) << c.message();
+  ASSERT_FALSE(c->empty());
+  ASSERT_LE(c->size(), 3u);
+  // The box has a 180-degree symmetry about each axis: compare modulo it.
+  double best = 1e9;
+  for (const auto& S : {Eigen::Vector3d(1, 1, 1), Eigen::Vector3d(-1, -1, 1), Eigen::Vector3d(-1, 1, -1), Eigen::Vector3d(1, -1, -1)}) {
+    const Eigen::Matrix3d Rs = c->front().T_cam_model.R * S.asDiagonal();
+    best = std::min(best, Eigen::AngleAxisd(Rs.transpose() * truth.R).angle());
+  }
+  EXPECT_LT(best * 180 / M_PI, 0.5);
+  EXPECT_LT((c->front().T_cam_model.t - truth.t).norm(), 0.001);
+  EXPECT_GT(c->front().fitness, 0.99);
+  EXPECT_GT(c->front().model_coverage, 0.9);
+}
+
+TEST(Candidates, BadInput) {
+  const Model box = test::make_box(3, 0.06, 0.04, 0.025);
+  auto model = CandidateModel::create(box);
+  ASSERT_TRUE(model.ok());
+  auto e1 = icp_candidates({{0, 0, 1}}, *model, std::nullopt);
+  ASSERT_FALSE(e1.ok());
+  EXPECT_NE(e1.message().find("the segment has 1 points"), std::string::npos) << e1.message();
+  CandidateParams p;
+  p.fine_max_correspondence_m = -0.01;
+  std::vector<Eigen::Vector3f> pts(20, Eigen::Vector3f(0, 0, 1));
+  auto e2 = icp_candidates(pts, *model, std::nullopt, p);
+  ASSERT_FALSE(e2.ok());
+  EXPECT_NE(e2.message().find("fine_max_correspondence_m must be finite and > 0"), std::string::npos) << e2.message();
+  p = {};
+  p.rotations_about_normal = 0;
+  EXPECT_NE(p.validate().message().find("rotations_about_normal must be >= 1"), std::string::npos);
+  pts[5].z() = std::numeric_limits<float>::infinity();
+  auto e3 = icp_candidates(pts, *model, std::nullopt);
+  ASSERT_FALSE(e3.ok());
+  EXPECT_NE(e3.message().find("segment point 5 is not finite"), std::string::npos) << e3.message();
+  Model empty;
+  auto e4 = CandidateModel::create(empty);
+  ASSERT_FALSE(e4.ok());
+  EXPECT_NE(e4.message().find("needs >= 4 vertices"), std::string::npos) << e4.message();
+}
