@@ -8,3 +8,9 @@ add_executable(bench_verify bench_verify.cpp)
 target_include_directories(bench_verify PRIVATE ${PROJECT_SOURCE_DIR})
 target_link_libraries(bench_verify PRIVATE hvs::core hvs::render hvs::verify hvs::warnings)
 target_compile_definitions(bench_verify PRIVATE HVS_SHARED_DATA="${HVS_SHARED_DATA}")
+
+# match/: scan against a known building (Google Benchmark).
+find_package(benchmark REQUIRED)
+add_executable(bench_match bench_match.cpp)
+target_include_directories(bench_match PRIVATE ${PROJECT_SOURCE_DIR})
+target_link_libraries(bench_match PRIVATE hvs::match hvs::warnings benchmark::benchmark)

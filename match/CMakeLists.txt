@@ -21,4 +21,4 @@ target_include_directories(hvs_match SYSTEM PRIVATE ${HVS_NANOFLANN_INCLUDE_DIR}
 target_compile_definitions(hvs_match PRIVATE ${PCL_DEFINITIONS})
 target_link_libraries(hvs_match
   PUBLIC hvs::core
-  PRIVATE hvs::warnings pcl_common pcl_kdtree pcl_search pcl_features pcl_registration pcl_segmentation pcl_surface)
+  PRIVATE hvs::warnings pcl_common pcl_surface)  # only ConvexHull (qhull) is used; the tests use the rest

@@ -1,6 +1,7 @@
 #include "match/plane.hpp"
 
 #include <Eigen/Eigenvalues>
+#include <Eigen/Geometry>
 #include <cmath>
 #include <random>
 #include <sstream>

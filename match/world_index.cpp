@@ -1,5 +1,6 @@
 #include "match/world_index.hpp"
 
+#include <Eigen/Geometry>
 #include <algorithm>
 #include <cmath>
 #include <limits>

@@ -2,6 +2,7 @@
 // force, (b) a laser scan against a small room, every point compared with every reachable triangle.
 #include <gtest/gtest.h>
 
+#include <Eigen/Geometry>
 #include <random>
 
 #include "match/world_segmentation.hpp"
