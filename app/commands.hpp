@@ -28,7 +28,7 @@ struct VerifyCommandArgs {
   std::string device;      ///< Vulkan device name substring
   int pixel_stride = 1;    ///< VerifyParams::pixel_stride: score every n-th pixel
   /// Scene search (verify/search.hpp): none = independent verdicts; exhaustive (default, the measured best:
-  /// exact for groups up to 20, greedy + local search beyond), greedy, ga.
+  /// exact where cheap, the GA beyond), greedy, ga.
   std::string search = "exhaustive";
   double clutter_weight = 0;      ///< SceneParams::clutter_weight (use with a support plane)
   std::string support = "none";  ///< support plane: none | estimate | "nx,ny,nz,d" (camera frame, n up, metres)

@@ -33,7 +33,7 @@ int main(int argc, char** argv) {
   v->add_option("--pixel-stride", verify.pixel_stride, "score every n-th pixel in u and v (n^2 less work; default 1)")
       ->check(CLI::Range(1, 8));
   v->add_option("--search", verify.search,
-                "scene search: exhaustive (default: exact per group, greedy beyond 20), greedy, ga, or none "
+                "scene search: exhaustive (default: exact per group where cheap, the GA beyond), greedy, ga, or none "
                 "(independent verdicts)")
       ->check(CLI::IsMember({"none", "exhaustive", "greedy", "ga"}));
   v->add_option("--support", verify.support,

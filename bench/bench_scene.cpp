@@ -166,7 +166,7 @@ int main(int argc, char** argv) {
   for (size_t i = 0; i < big.size(); ++i) rendered_big[i] = sb->evidence[i].rendered_px;
   struct Stat {
     std::vector<double> gap, time;
-    int optimal = 0;
+    int optimal = 0, exact_groups = 0, groups = 0;
   };
   std::map<std::string, Stat> stats;
   SceneParams chosen;  // candidates = the drawn subset
@@ -195,6 +195,21 @@ int main(int argc, char** argv) {
     stats["exhaustive (exact)"].time.push_back(t_ex);
     stats["exhaustive (exact)"].gap.push_back(0);
     stats["exhaustive (exact)"].optimal++;
+    {  // the defaults: exact where cheap, else the GA
+      SearchParams d;
+      d.seed = sp.seed;
+      const double a = now();
+      auto r = search_scene(*p, d);
+      const double dt = now() - a;
+      if (r) {
+        const double gap = ex->score > 0 ? (ex->score - r->score) / ex->score : 0.0;
+        Stat& st = stats["default (exact where cheap, else GA)"];
+        st.gap.push_back(gap);
+        st.time.push_back(dt);
+        st.optimal += gap < 1e-9;
+        for (const GroupStats& g : r->groups) st.exact_groups += g.exact, st.groups++;
+      }
+    }
     for (int variant = 0; variant < 3; ++variant) {
       SearchParams q = sp;
       q.method = variant == 0 ? SearchMethod::Greedy : SearchMethod::Genetic;
@@ -220,7 +235,8 @@ int main(int argc, char** argv) {
               "| search | optimal | mean gap | worst gap | median time [ms] | worst time [ms] |\n"
               "|---|---:|---:|---:|---:|---:|\n",
               solved, big.size());
-  for (const char* name : {"exhaustive (exact)", "greedy + local search", "GA seeded with greedy", "GA alone"}) {
+  for (const char* name : {"exhaustive (exact)", "default (exact where cheap, else GA)", "greedy + local search",
+                           "GA seeded with greedy", "GA alone"}) {
     const Stat& s = stats[name];
     if (s.gap.empty()) continue;
     double mean = 0, worst = 0;
@@ -228,6 +244,7 @@ int main(int argc, char** argv) {
     mean /= s.gap.size();
     std::printf("| %s | %d / %zu | %.3f %% | %.3f %% | %.2f | %.2f |\n", name, s.optimal, s.gap.size(), 100 * mean,
                 100 * worst, 1e3 * median(s.time), 1e3 * *std::max_element(s.time.begin(), s.time.end()));
+    if (s.groups) std::printf("|  (groups solved exactly by the default: %d of %d) | | | | | |\n", s.exact_groups, s.groups);
   }
   return sink == 42.4242 ? 1 : 0;
 }

@@ -16,14 +16,15 @@ const char* search_name(SearchMethod m);                  ///< "none", "exhausti
 Result<SearchMethod> parse_search(const std::string& s);  ///< the inverse; the error lists the choices
 
 struct SearchParams {
-  /// Default: exact enumeration, which bench/README.md measured as fast enough for every group it is allowed
-  /// on (2^16 subsets in ~1 ms); larger groups use `fallback`.
+  /// Default, as measured in bench/README.md ("Scene search"): exact enumeration where it is cheap (below
+  /// max_exhaustive_work), the GA beyond (optimal on 40 of 40 random 12-18-candidate scenes, median 9 ms;
+  /// greedy + local search: 38 of 40, mean gap 0.06 %, 1 ms).
   SearchMethod method = SearchMethod::Exhaustive;
   int max_exhaustive = 24;                       ///< largest group enumerated exactly (2^n subsets)
-  /// ... and only while 2^n times the mean cell entries one flip recomputes stays below this (about 1 s here,
+  /// ... and only while 2^n times the mean cell entries one flip recomputes stays below this (~0.1 s here,
   /// bench/README.md); heavily overlapping groups fall back earlier.
-  double max_exhaustive_work = 3e8;
-  SearchMethod fallback = SearchMethod::Greedy;  ///< for larger groups (bench/README.md: the gap of each)
+  double max_exhaustive_work = 3e7;
+  SearchMethod fallback = SearchMethod::Genetic;  ///< for larger groups (bench/README.md: the gap of each)
   uint64_t max_evaluations = 2'000'000;          ///< per group: the anytime budget
   int ga_population = 32;
   double ga_crossover = 0.9;     ///< probability of uniform crossover (else the first parent is copied)
