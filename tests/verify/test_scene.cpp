@@ -310,6 +310,7 @@ TEST_F(YcbvScene, GreedyAndGeneticSearchesReachTheExactOptimumAndAreDeterministi
   for (SearchMethod m : {SearchMethod::Exhaustive, SearchMethod::Greedy, SearchMethod::Genetic}) {
     SearchParams search;
     search.method = m;
+    if (m == SearchMethod::Exhaustive) search.max_exhaustive_work = 1e300;  // enumerate, however long
     auto v = verify_scene(*backend, scene_->lib, scene_->frame, hyps, params, scene, search);
     ASSERT_TRUE(v.ok()) << v.message();
     best[m] = v->search.score;
@@ -329,6 +330,14 @@ TEST_F(YcbvScene, GreedyAndGeneticSearchesReachTheExactOptimumAndAreDeterministi
   EXPECT_LE(best[SearchMethod::Genetic], best[SearchMethod::Exhaustive] + 1e-6);
   EXPECT_GE(best[SearchMethod::Genetic], 0.99 * best[SearchMethod::Exhaustive]);
   EXPECT_GE(best[SearchMethod::Greedy], 0.99 * best[SearchMethod::Exhaustive]);
+
+  // The defaults: this 16-hypothesis group overlaps too much to enumerate cheaply, so the GA takes it.
+  auto d = verify_scene(*backend, scene_->lib, scene_->frame, hyps, params, scene, {});
+  ASSERT_TRUE(d.ok());
+  bool fell_back = false;
+  for (const GroupStats& g : d->search.groups) fell_back |= g.members.size() == 16 && g.method == SearchMethod::Genetic;
+  EXPECT_TRUE(fell_back);
+  EXPECT_GE(d->search.score, 0.99 * best[SearchMethod::Exhaustive]);
 }
 
 TEST(SceneParamsTest, BadParametersAreNamed) {
