@@ -13,7 +13,9 @@
 #include "app/dataset_models.hpp"
 #include "app/overlays.hpp"
 #include "app/progress.hpp"
+#include "app/scene_export.hpp"
 #include "app/verify_report.hpp"
+#include "core/glb_writer.hpp"
 #include "render/cpu_renderer.hpp"
 #include "render/gpu_renderer.hpp"
 #include "verify/gpu_backend.hpp"
@@ -173,7 +175,7 @@ int run_verify(const VerifyCommandArgs& args) {
   if (!csv) return problem({args.hypotheses, 0, -1, -1, csv.message()}), finish(0);
   report.csv_rows = static_cast<int>(csv->rows.size() + csv->errors.size());
   for (const CsvRowError& e : csv->errors) problem({args.hypotheses, e.line, -1, -1, "skipped " + e.message});
-  for (const std::string& dir : {fs::path(args.out).parent_path().string(), args.overlays}) {
+  for (const std::string& dir : {fs::path(args.out).parent_path().string(), args.overlays, args.export_glb}) {
     std::error_code ec;
     if (!dir.empty()) fs::create_directories(dir, ec);
     if (ec) return problem({dir, 0, -1, -1, "cannot create " + dir + ": " + ec.message()}), finish(0);
@@ -205,6 +207,8 @@ int run_verify(const VerifyCommandArgs& args) {
   for (auto& [id, m] : loaded.models) models.push_back(std::move(m));
   if (auto n = prepare_models_for_verification(models); !n) return problem({"", 0, -1, -1, n.message()}), finish(0);
   RenderModelLibrary library;
+  std::map<int, const Model*> model_of;  // for the scene export
+  for (const Model& m : models) model_of[m.id] = &m;
   std::map<int, std::vector<std::string>> site_names;
   for (const Model& m : models) {
     for (const CorrelationSite& s : m.sites) site_names[m.id].push_back(s.name);
@@ -337,6 +341,29 @@ int run_verify(const VerifyCommandArgs& args) {
         row.hypothesis.prior_score = measured > 0 ? std::clamp(r.marginal / measured, 0.0, 1.0) : 0.0;
       }
       accepted_rows.push_back(row);
+    }
+    if (!args.export_glb.empty()) {
+      std::vector<ExportObject> objects;
+      for (const HypothesisResult& r : *results) {
+        if (!r.verdict.accepted) continue;
+        auto m = model_of.find(r.hypothesis.model_id);
+        if (m == model_of.end()) continue;
+        nlohmann::json ex = {{"line", line_of[r.index]},          {"obj_id", r.hypothesis.model_id},
+                             {"verdict", "accepted"},              {"score", r.verdict.score},
+                             {"inlier_fraction", r.verdict.inlier_fraction},
+                             {"conflict_fraction", r.verdict.conflict_fraction}};
+        if (scene_search) ex["marginal"] = r.marginal;
+        objects.push_back({m->second, r.hypothesis.T_cam_model, "obj_" + std::to_string(r.hypothesis.model_id) +
+                                                                    "_line_" + std::to_string(line_of[r.index]),
+                           ex});
+      }
+      nlohmann::json sx = {{"scene_id", im.scene_id}, {"im_id", im.im_id}, {"accepted", objects.size()}};
+      if (im.scene) sx["scene_score"] = im.scene->score;
+      const std::string path = (fs::path(args.export_glb) / (stem_of(im.scene_id, im.im_id) + "_scene.glb")).string();
+      auto bytes = encode_scene_glb(*frame, objects, sx);
+      Status w = bytes ? write_file_bytes(path, *bytes) : Status(bytes.error());
+      if (w) im.outputs.push_back(path);
+      else problem({path, 0, im.scene_id, im.im_id, "export: " + w.message()});
     }
     if (!args.overlays.empty()) {
       const auto t_overlay = Clock::now();

@@ -22,6 +22,7 @@ struct VerifyCommandArgs {
   std::string out;         ///< results CSV: the accepted hypotheses, score = verification score
   std::string report;      ///< report.json (every hypothesis, evidence, verdicts, timing, errors); empty = none
   std::string overlays;    ///< folder for the overlay and depth-error PNGs; empty = none
+  std::string export_glb;  ///< folder for the verified scenes as .glb (app/scene_export.hpp); empty = none
   int scene = -1;          ///< only this scene_id; -1 = all
   int im_id = -1;          ///< only this im_id; -1 = all
   std::string backend = "gpu";  ///< gpu (Vulkan) | cpu (reference)

@@ -26,6 +26,8 @@ int main(int argc, char** argv) {
   v->add_option("--out", verify.out, "results CSV of the accepted hypotheses (BOP19 format)")->required();
   v->add_option("--report", verify.report, "report.json: every hypothesis with its evidence and verdict");
   v->add_option("--overlays", verify.overlays, "folder for the overlay and depth-error PNGs");
+  v->add_option("--export-glb", verify.export_glb,
+                "folder for each image's verified scene as glTF binary (accepted objects, camera, observed points)");
   v->add_option("--scene", verify.scene, "only this scene_id")->check(CLI::NonNegativeNumber);
   v->add_option("--im-id", verify.im_id, "only this im_id")->check(CLI::NonNegativeNumber);
   v->add_option("--backend", verify.backend, "gpu (Vulkan) or cpu (reference)")->check(CLI::IsMember({"gpu", "cpu"}));

@@ -13,12 +13,13 @@ add_library(hvs_core
   bop_dataset.cpp
   bop_csv.cpp
   image_io.cpp
+  glb_writer.cpp
 )
 add_library(hvs::core ALIAS hvs_core)
 target_include_directories(hvs_core PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(hvs_core
-  PUBLIC Eigen3::Eigen
-  PRIVATE hvs::warnings nlohmann_json::nlohmann_json opencv_core opencv_imgcodecs opencv_imgproc)
+  PUBLIC Eigen3::Eigen nlohmann_json::nlohmann_json
+  PRIVATE hvs::warnings opencv_core opencv_imgcodecs opencv_imgproc)
 
 # tinygltf (Debian libtinygltf-dev) is compiled into gltf_loader.cpp together with stb_image / stb_image_write
 # (libstb-dev, headers in /usr/include/stb). Other targets may include <tiny_gltf.h> (without defining

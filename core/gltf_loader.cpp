@@ -98,6 +98,8 @@ class GltfBuilder {
  private:
   Error fail(const std::string& msg) const { return Error{path_ + ": " + msg}; }
 
+
+ public:
   static Eigen::Matrix4d local_transform(const tinygltf::Node& n) {
     Eigen::Matrix4d m = Eigen::Matrix4d::Identity();
     if (n.matrix.size() == 16) {
@@ -113,6 +115,8 @@ class GltfBuilder {
     if (n.scale.size() == 3) a.scale(Eigen::Vector3d(n.scale[0], n.scale[1], n.scale[2]));
     return a.matrix();
   }
+
+ private:
 
   Status visit(int idx, const Eigen::Matrix4d& parent, int depth) {
     if (depth > 128)
@@ -425,17 +429,17 @@ class GltfBuilder {
   size_t vertex_total_ = 0, triangle_total_ = 0, visits_ = 0;
 };
 
-Result<Model> load_gltf_impl(const std::string& path, const ModelLoadOptions& options) {
+/// Parses the file with tinygltf (required extensions checked first).
+Status parse_gltf(const std::string& path, tinygltf::Model& gm, bool keep_extras_json) {
   Result<std::string> bytes = detail::read_file_bytes(path, uint64_t{1} << 32);
   if (!bytes) return bytes.error();
   for (const std::string& ext : required_extensions(*bytes))
     if (!kSupportedRequired.count(ext)) return Error{path + ": extension " + ext + " is required but not supported"};
-
-  tinygltf::Model gm;
   std::string err, warn;
   bool ok = false;
   try {
     tinygltf::TinyGLTF loader;
+    loader.SetStoreOriginalJSONForExtrasAndExtensions(keep_extras_json);
     const std::string base_dir = detail::directory_of(path);
     if (bytes->size() >= 4 && bytes->compare(0, 4, "glTF") == 0)
       ok = loader.LoadBinaryFromMemory(&gm, &err, &warn, reinterpret_cast<const unsigned char*>(bytes->data()),
@@ -454,6 +458,12 @@ Result<Model> load_gltf_impl(const std::string& path, const ModelLoadOptions& op
   }
   for (const std::string& ext : gm.extensionsRequired)
     if (!kSupportedRequired.count(ext)) return Error{path + ": extension " + ext + " is required but not supported"};
+  return {};
+}
+
+Result<Model> load_gltf_impl(const std::string& path, const ModelLoadOptions& options) {
+  tinygltf::Model gm;
+  if (Status s = parse_gltf(path, gm, false); !s) return s.error();
 
   Model m;
   detail::set_identity(m, path, options);
@@ -471,6 +481,37 @@ Result<Model> load_gltf_impl(const std::string& path, const ModelLoadOptions& op
 
 Result<Model> load_gltf(const std::string& path, const ModelLoadOptions& options) {
   return detail::guarded(path, [&] { return load_gltf_impl(path, options); });
+}
+
+Result<std::vector<GltfNodeInfo>> read_gltf_nodes(const std::string& path) {
+  return detail::guarded(path, [&]() -> Result<std::vector<GltfNodeInfo>> {
+    tinygltf::Model gm;
+    if (Status s = parse_gltf(path, gm, true); !s) return s.error();
+    std::vector<int> roots;
+    const int scene = gm.defaultScene >= 0 ? gm.defaultScene : 0;
+    if (scene < static_cast<int>(gm.scenes.size())) roots = gm.scenes[scene].nodes;
+    std::vector<GltfNodeInfo> out;
+    std::vector<std::pair<int, Eigen::Matrix4d>> stack;
+    for (auto it = roots.rbegin(); it != roots.rend(); ++it) stack.emplace_back(*it, Eigen::Matrix4d::Identity());
+    while (!stack.empty()) {
+      auto [idx, parent] = stack.back();
+      stack.pop_back();
+      if (idx < 0 || idx >= static_cast<int>(gm.nodes.size()))
+        return Error{path + ": scene names node " + std::to_string(idx) + ", which does not exist"};
+      if (out.size() > 100000) return Error{path + ": more than 100000 node instances (a cycle?)"};
+      const tinygltf::Node& n = gm.nodes[idx];
+      GltfNodeInfo info;
+      info.index = idx;
+      info.name = n.name;
+      info.mesh = n.mesh;
+      info.camera = n.camera;
+      info.global = parent * GltfBuilder::local_transform(n);
+      info.extras_json = n.extras_json_string;
+      for (auto c = n.children.rbegin(); c != n.children.rend(); ++c) stack.emplace_back(*c, info.global);
+      out.push_back(std::move(info));
+    }
+    return out;
+  });
 }
 
 }  // namespace hvs

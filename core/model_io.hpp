@@ -54,4 +54,15 @@ Result<Model> load_pcd(const std::string& path, const ModelLoadOptions& options 
 /// Dispatches on the extension (.gltf, .glb, .ply, .pcd).
 Result<Model> load_model(const std::string& path, const ModelLoadOptions& options = {});
 
+/// One node instance of a glTF scene (depth-first from the default scene's roots): its global transform
+/// (glTF units and axes) and its extras as JSON text ("" when none). For reading back exported scenes.
+struct GltfNodeInfo {
+  int index = -1;  ///< in the file's nodes
+  std::string name;
+  int mesh = -1, camera = -1;
+  Eigen::Matrix4d global = Eigen::Matrix4d::Identity();
+  std::string extras_json;
+};
+Result<std::vector<GltfNodeInfo>> read_gltf_nodes(const std::string& path);
+
 }  // namespace hvs

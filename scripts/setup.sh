@@ -27,3 +27,24 @@ if ((${#missing[@]})); then
   $SUDO apt-get update -qq
   $SUDO apt-get install -y -qq --no-install-recommends "${missing[@]}" >/dev/null
 fi
+
+# Node.js tools the tests use (the Khronos glTF validator), from the npm registry into .cache/node (not in git).
+NODE_PACKAGES=(nodejs npm)
+missing=()
+for p in "${NODE_PACKAGES[@]}"; do
+  if ! command -v "${p/nodejs/node}" >/dev/null 2>&1; then missing+=("$p"); fi
+done
+if ((${#missing[@]})); then
+  echo "setup: installing ${missing[*]}" >&2
+  SUDO=""
+  if [ "$(id -u)" -ne 0 ]; then SUDO="sudo"; fi
+  export DEBIAN_FRONTEND=noninteractive
+  $SUDO apt-get update -qq
+  $SUDO apt-get install -y -qq --no-install-recommends "${missing[@]}" >/dev/null
+fi
+NODE_DIR="$(cd "$(dirname "$0")/.." && pwd)/.cache/node"
+if [ ! -f "$NODE_DIR/node_modules/gltf-validator/package.json" ]; then
+  echo "setup: installing gltf-validator from npm into $NODE_DIR" >&2
+  mkdir -p "$NODE_DIR"
+  npm install --prefix "$NODE_DIR" --no-audit --no-fund --loglevel=error gltf-validator@2.0.0-dev.3.10 >/dev/null
+fi

@@ -1,8 +1,8 @@
 # tools/: generators run by hand. hvs_make_assets writes the demo models of assets/ (assets/README.md).
-add_library(hvs_glb_writer STATIC glb_writer.cpp mesh_shapes.cpp)
+add_library(hvs_glb_writer STATIC mesh_shapes.cpp)
 target_include_directories(hvs_glb_writer PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(hvs_glb_writer
-  PUBLIC Eigen3::Eigen nlohmann_json::nlohmann_json
+  PUBLIC hvs::core Eigen3::Eigen nlohmann_json::nlohmann_json
   PRIVATE hvs::warnings)
 
 add_executable(hvs_make_assets make_assets.cpp)

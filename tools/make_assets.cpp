@@ -61,8 +61,12 @@ GlbAsset to_glb(const Part& p) {
   for (size_t i = 0; i < p.meshes.size(); ++i) {
     const Mesh& m = p.meshes[i];
     a.materials.push_back(material(a.name + "_" + std::to_string(i), p.colors[i], p.textured[i] ? 0 : -1));
-    GlbPrimitive prim{m.positions, m.normals, p.textured[i] ? m.uvs : std::vector<Eigen::Vector2f>{}, m.indices,
-                      static_cast<int>(i)};
+    GlbPrimitive prim;
+    prim.positions = m.positions;
+    prim.normals = m.normals;
+    if (p.textured[i]) prim.uvs = m.uvs;
+    prim.indices = m.indices;
+    prim.material = static_cast<int>(i);
     a.primitives.push_back(std::move(prim));
   }
   nlohmann::json sites = nlohmann::json::array();

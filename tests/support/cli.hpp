@@ -15,10 +15,10 @@ struct CliRun {
   std::string output;  ///< stdout + stderr
 };
 
-/// Runs `hvs ARGS` through the shell and collects its output and exit code.
-inline CliRun run_cli(const std::string& args) {
+/// Runs a shell command and collects its output (stdout + stderr) and exit code.
+inline CliRun run_command(const std::string& command) {
   CliRun r;
-  const std::string cmd = std::string(HVS_CLI) + " " + args + " 2>&1";
+  const std::string cmd = command + " 2>&1";
   FILE* p = popen(cmd.c_str(), "r");
   if (!p) return r;
   std::array<char, 4096> buf;
@@ -27,6 +27,16 @@ inline CliRun run_cli(const std::string& args) {
   const int status = pclose(p);
   r.code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
   return r;
+}
+
+#ifdef HVS_CLI
+/// Runs `hvs ARGS` through the shell and collects its output and exit code.
+inline CliRun run_cli(const std::string& args) { return run_command(std::string(HVS_CLI) + " " + args); }
+#endif
+
+/// The Khronos glTF validator on a file (tools/node/validate_gltf.mjs; scripts/setup.sh installs it).
+inline CliRun validate_gltf(const std::string& file) {
+  return run_command("node " + std::string(HVS_SOURCE_DIR) + "/tools/node/validate_gltf.mjs '" + file + "'");
 }
 
 /// A fresh, empty folder under the system temp dir, unique per process.
