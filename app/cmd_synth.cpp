@@ -96,20 +96,31 @@ int run_synth(const SynthCommandArgs& args) {
       }
       char name[32];
       std::snprintf(name, sizeof name, "%06d.png", im);
-      std::error_code ec;
-      fs::create_directories(fs::path(dir) / "rgb", ec);
-      fs::create_directories(fs::path(dir) / "depth", ec);
-      const std::string rgb = dir + "/rgb/" + name, depth = dir + "/depth/" + name;
-      Status s1 = write_color_png(rgb, frame->color);
-      Status s2 = write_depth_png(depth, frame->depth, cam->second.depth_scale);
-      if (!s1 || !s2) {
-        fail(!s1 ? s1.message() : s2.message());
-        continue;
+      // The frame, and with --before the empty scene: the same random stream, so the table's noise, holes and
+      // colour noise are identical wherever the objects do not change what the sensor sees.
+      auto write = [&](const Frame& f, const std::string& suffix, size_t n_objects) {
+        std::error_code ec;
+        fs::create_directories(fs::path(dir) / ("rgb" + suffix), ec);
+        fs::create_directories(fs::path(dir) / ("depth" + suffix), ec);
+        const std::string rgb = dir + "/rgb" + suffix + "/" + name, depth = dir + "/depth" + suffix + "/" + name;
+        Status s1 = write_color_png(rgb, f.color);
+        Status s2 = write_depth_png(depth, f.depth, cam->second.depth_scale);
+        if (!s1 || !s2) return fail(!s1 ? s1.message() : s2.message()), false;
+        long valid = 0;
+        for (float d : f.depth.data) valid += d > 0;
+        std::printf("%s, %s: %dx%d, %zu object(s), %.1f%% pixels with depth\n", rgb.c_str(), depth.c_str(),
+                    camera.width, camera.height, n_objects, 100.0 * valid / f.depth.data.size());
+        return true;
+      };
+      if (!write(*frame, "", objects.size())) continue;
+      if (args.before) {
+        auto empty = synthesize_frame(renderer, camera, {}, cam->second.T_cam_world, table, light, sensor);
+        if (!empty) {
+          fail(what + " (before): " + empty.message());
+          continue;
+        }
+        if (!write(*empty, "_before", 0)) continue;
       }
-      long valid = 0;
-      for (float d : frame->depth.data) valid += d > 0;
-      std::printf("%s, %s: %dx%d, %zu object(s), %.1f%% pixels with depth\n", rgb.c_str(), depth.c_str(),
-                  camera.width, camera.height, objects.size(), 100.0 * valid / frame->depth.data.size());
       ++written;
     }
   }

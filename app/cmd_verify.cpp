@@ -11,59 +11,16 @@
 
 #include "app/commands.hpp"
 #include "app/dataset_models.hpp"
+#include "app/engine.hpp"
 #include "app/overlays.hpp"
 #include "app/progress.hpp"
 #include "app/verify_report.hpp"
-#include "render/cpu_renderer.hpp"
-#include "render/gpu_renderer.hpp"
-#include "verify/gpu_backend.hpp"
 #include "verify/sites.hpp"
 
 namespace fs = std::filesystem;
 
 namespace hvs::app {
 namespace {
-
-using Clock = std::chrono::steady_clock;
-double seconds_since(Clock::time_point t) { return std::chrono::duration<double>(Clock::now() - t).count(); }
-
-std::string stem_of(int scene, int im) {
-  char buf[32];
-  std::snprintf(buf, sizeof buf, "%06d_%06d", scene, im);
-  return buf;
-}
-
-/// The evidence backend and a renderer for the pictures, on the device the user asked for.
-struct Engine {
-  std::unique_ptr<vk::Context> context;
-  std::unique_ptr<EvidenceBackend> backend;
-  std::unique_ptr<Renderer> renderer;
-  std::string device = "cpu";
-};
-
-Result<Engine> make_engine(const VerifyCommandArgs& args, const RenderModelLibrary& library,
-                           const VerifyParams& params) {
-  Engine e;
-  const RenderParams render;
-  if (args.backend == "cpu") {
-    e.backend = make_cpu_backend(library, render, params.evidence);
-    e.renderer = std::make_unique<CpuRenderer>(library, render);
-    return e;
-  }
-  vk::ContextOptions o;
-  o.device_name = args.device;
-  auto c = vk::Context::create(o);
-  if (!c) return Error{c.message() + " (use --backend cpu to verify without Vulkan)"};
-  e.context = std::move(c).value();
-  e.device = e.context->info().name;
-  auto b = make_gpu_backend(*e.context, library, render, params.evidence);
-  if (!b) return b.error();
-  e.backend = std::move(b).value();
-  auto g = GpuRenderer::create(*e.context, library, render);
-  if (!g) return g.error();
-  e.renderer = std::move(g).value();
-  return e;
-}
 
 /// The image's overlay and depth-error pictures; returns the files written.
 Result<std::vector<std::string>> write_pictures(Renderer& renderer, const std::string& dir, const ImageRecord& im,
@@ -79,7 +36,7 @@ Result<std::vector<std::string>> write_pictures(Renderer& renderer, const std::s
                      r.verdict.accepted ? "" : reason_name(r.verdict.reason), r.evidence.sites});
     if (r.verdict.accepted) accepted.push_back(r.hypothesis);
   }
-  const std::string base = (fs::path(dir) / stem_of(im.scene_id, im.im_id)).string();
+  const std::string base = (fs::path(dir) / image_stem(im.scene_id, im.im_id)).string();
   const std::string overlay = base + "_overlay.png", depth_error = base + "_depth_error.png";
   if (Status s = write_overlay(overlay, frame, items, params.min_site_ncc); !s) return s.error();
   DepthImage rendered(frame.camera.width, frame.camera.height);
@@ -243,7 +200,7 @@ int run_verify(const VerifyCommandArgs& args) {
   }
   report.scene_params = scene_params;
   report.search_params = search_params;
-  auto engine = make_engine(args, library, params);
+  auto engine = make_engine(args.backend, args.device, library, params);
   if (!engine) return problem({"", 0, -1, -1, engine.message()}), finish(0);
   report.device = engine->device;
   if (engine->context) std::fprintf(stderr, "hvs verify: Vulkan device %s\n", engine->device.c_str());

@@ -36,6 +36,21 @@ LoadedModels load_dataset_models(const BopDataset& dataset, const std::set<int>&
   return out;
 }
 
+std::set<int> dataset_model_ids(const BopDataset& dataset) {
+  std::set<int> ids;
+  std::error_code ec;
+  for (const auto& e : fs::directory_iterator(fs::path(dataset.root) / "models", ec)) {
+    const std::string name = e.path().filename().string(), ext = e.path().extension().string();
+    if (ext != ".ply" && ext != ".glb" && ext != ".gltf") continue;
+    int id = -1;
+    char tail = 0;
+    if (name.size() == 10 + ext.size() && std::sscanf(name.c_str(), "obj_%6d%c", &id, &tail) == 2 && tail == '.' &&
+        id >= 0)
+      ids.insert(id);
+  }
+  return ids;
+}
+
 Result<std::pair<int, int>> image_size(const BopDataset& dataset, int scene_id, int im_id) {
   char name[32];
   std::snprintf(name, sizeof name, "%06d", im_id);

@@ -17,6 +17,10 @@ struct LoadedModels {
 /// Loads each obj_id once; failures are recorded, not fatal.
 LoadedModels load_dataset_models(const BopDataset& dataset, const std::set<int>& obj_ids);
 
+/// The obj_ids of every model file ROOT/models/obj_XXXXXX.{ply,glb,gltf}, ascending (empty when there is no
+/// models/ folder).
+std::set<int> dataset_model_ids(const BopDataset& dataset);
+
 /// Size of the images of (scene, im): from the depth or rgb image, else ROOT/camera.json.
 Result<std::pair<int, int>> image_size(const BopDataset& dataset, int scene_id, int im_id);
 

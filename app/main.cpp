@@ -45,6 +45,28 @@ int main(int argc, char** argv) {
       ->check(CLI::Range(0.0, 100.0));
   v->add_flag("--no-progress", no_progress, "no progress output");
 
+  hvs::app::RecognizeCommandArgs recognize;
+  auto* g = app.add_subcommand("recognize",
+                               "find the dataset's objects without hypotheses: segments, ICP/PPF candidates, scene "
+                               "search; results CSV, report, overlays");
+  g->add_option("--dataset", recognize.dataset, "BOP dataset root (its models/ are looked for)")->required();
+  g->add_option("--world", recognize.world,
+                "glTF/glb of the fixed surroundings: world frame of scene_camera.json's cam_R_w2c/cam_t_w2c when "
+                "present, else the camera frame");
+  g->add_option("--before", recognize.before,
+                "depth PNG of the scene before the objects came (same size and depth_scale; one image); default: "
+                "the scene's depth_before/ when present");
+  g->add_option("--out", recognize.out, "results CSV of the recognised objects (BOP19 format)")->required();
+  g->add_option("--report", recognize.report, "report.json: segments, candidates, verification, scene per image");
+  g->add_option("--overlays", recognize.overlays, "folder for the overlay PNGs (segments and recognised objects)");
+  g->add_option("--scene", recognize.scene, "only this scene_id")->check(CLI::NonNegativeNumber);
+  g->add_option("--im-id", recognize.im_id, "only this im_id")->check(CLI::NonNegativeNumber);
+  g->add_option("--backend", recognize.backend, "gpu (Vulkan) or cpu (reference)")
+      ->check(CLI::IsMember({"gpu", "cpu"}));
+  g->add_option("--device", recognize.device, "Vulkan device name (substring); default $HVS_VK_DEVICE or the best");
+  g->add_option("--models", recognize.models, "only these obj_ids, comma-separated (default: every model)");
+  g->add_flag("--no-progress", no_progress, "no progress output");
+
   hvs::app::SynthCommandArgs synth;
   auto* s = app.add_subcommand("synth", "render a BOP scene's ground truth as a Kinect-like RGB-D frame (rgb/, depth/)");
   s->add_option("--dataset", synth.dataset, "BOP dataset root (its scene_gt.json is rendered)")->required();
@@ -52,15 +74,18 @@ int main(int argc, char** argv) {
   s->add_option("--im-id", synth.im_id, "only this im_id")->check(CLI::NonNegativeNumber);
   s->add_flag("--table", synth.table, "a wooden table top at world z = 0 (needs cam_R_w2c/cam_t_w2c)");
   s->add_flag("--clean", synth.clean, "no sensor noise and no holes");
+  s->add_flag("--before", synth.before,
+              "also the scene without its objects (same sensor, same seed) into rgb_before/ and depth_before/");
   s->add_option("--seed", synth.seed, "random seed");
   s->add_option("--light", synth.light, "point light position in the world frame [m]")->expected(3);
 
   auto* d = app.add_subcommand("devices", "list the Vulkan devices and the one hvs selects");
 
   CLI11_PARSE(app, argc, argv);
-  render.progress = verify.progress = !no_progress;
+  render.progress = verify.progress = recognize.progress = !no_progress;
   if (r->parsed()) return hvs::app::run_render(render);
   if (v->parsed()) return hvs::app::run_verify(verify);
+  if (g->parsed()) return hvs::app::run_recognize(recognize);
   if (s->parsed()) return hvs::app::run_synth(synth);
   if (d->parsed()) return hvs::app::run_devices();
   return 2;

@@ -125,9 +125,32 @@ Status write_png(const std::string& path, const cv::Mat& img) {
 }  // namespace
 
 Status write_overlay(const std::string& path, const Frame& frame, const std::vector<OverlayItem>& items,
-                     double min_site_ncc) {
+                     double min_site_ncc, const std::vector<std::vector<int>>& segments) {
   cv::Mat img = base_image(frame);
   const cv::Size size = img.size();
+  std::vector<cv::Rect> taken;
+
+  // Segments: a 35 % tint and a thin outline in one colour of a fixed palette each, with an "S<index>" label.
+  static const cv::Scalar kSegment[] = {{230, 160, 40}, {40, 200, 230}, {200, 80, 220}, {80, 220, 160},
+                                        {240, 120, 120}, {120, 140, 255}, {60, 240, 240}, {200, 200, 90}};
+  std::vector<std::pair<cv::Point, std::string>> segment_labels;
+  for (size_t k = 0; k < segments.size(); ++k) {
+    cv::Mat mask(size, CV_8UC1, cv::Scalar(0));
+    for (int p : segments[k])
+      if (p >= 0 && p < size.width * size.height) mask.at<uint8_t>(p / size.width, p % size.width) = 255;
+    const cv::Scalar c = kSegment[k % (sizeof kSegment / sizeof kSegment[0])];
+    cv::Mat tinted = img.clone();
+    tinted.setTo(c, mask);
+    cv::addWeighted(img, 0.65, tinted, 0.35, 0, img);
+    std::vector<std::vector<cv::Point>> outline;
+    cv::findContours(mask, outline, cv::RETR_EXTERNAL, cv::CHAIN_APPROX_SIMPLE);
+    cv::drawContours(img, outline, -1, c, 1, cv::LINE_AA);
+    if (!outline.empty()) {
+      cv::Rect bb = cv::boundingRect(outline[0]);
+      for (const auto& o : outline) bb |= cv::boundingRect(o);
+      segment_labels.emplace_back(cv::Point(bb.x + bb.width, bb.y + bb.height), "S" + std::to_string(k));
+    }
+  }
   std::vector<std::vector<std::vector<cv::Point>>> contours(items.size());
   for (size_t i = 0; i < items.size(); ++i)
     if (items[i].tile) contours[i] = silhouette(*items[i].tile);
@@ -147,7 +170,6 @@ Status write_overlay(const std::string& path, const Frame& frame, const std::vec
     }
 
   // Legend, then the labels ("obj_id score [reason]") next to their silhouettes, accepted ones first.
-  std::vector<cv::Rect> taken;
   const std::string legend[4] = {"accepted " + std::to_string(n_accepted),
                                  "rejected " + std::to_string(static_cast<int>(items.size()) - n_accepted),
                                  fmt("site ncc >= %.2f", min_site_ncc), fmt("site ncc < %.2f", min_site_ncc)};
@@ -175,6 +197,15 @@ Status write_overlay(const std::string& path, const Frame& frame, const std::vec
       label(img, text, r.tl(), 0.42, it.accepted ? kAccepted : kRejected);
       taken.push_back(r);
     }
+
+  for (const auto& [corner, text] : segment_labels) {  // bottom right of each segment
+    const cv::Size ls = label_size(text, 0.38);
+    const cv::Rect r = place({{corner.x + 2, corner.y - ls.height}, {corner.x + 2, corner.y + 2},
+                              {corner.x - ls.width, corner.y + 2}},
+                             ls, taken, size);
+    label(img, text, r.tl(), 0.38, kWhite);
+    taken.push_back(r);
+  }
 
   // Correlation sites as small squares with their NCC: every visible site of an accepted hypothesis, and the
   // failing ones of hypotheses rejected for a site (the others were rejected on depth or colour).

@@ -23,8 +23,10 @@ struct OverlayItem {
 /// Contours (green accepted, red rejected; accepted ones lightly filled) over the colour image (the depth in
 /// grey for range-only frames), an "obj_id score" label per hypothesis, and the visible correlation sites as
 /// small squares with their NCC (green >= min_site_ncc, red below). Writes a PNG of the frame's size.
+/// `segments` (optional): pixel regions (row-major indices) drawn first, each tinted and outlined in its own
+/// colour and labelled "S<index>".
 Status write_overlay(const std::string& path, const Frame& frame, const std::vector<OverlayItem>& items,
-                     double min_site_ncc);
+                     double min_site_ncc, const std::vector<std::vector<int>>& segments = {});
 
 /// rendered - observed [mm] where both have depth, blue (rendered nearer) - white - red (rendered farther),
 /// clipped at +-clip_m (the depth tolerance); black where the rendered scene has no observed depth; elsewhere the colour image,

@@ -21,13 +21,6 @@ json f32(float x) {
   return std::strtod(buf, nullptr);
 }
 
-json pose_json(const Pose& T) {
-  json R = json::array(), t = json::array();
-  for (int k = 0; k < 9; ++k) R.push_back(T.R(k / 3, k % 3));
-  for (int k = 0; k < 3; ++k) t.push_back(T.t[k] * 1e3);
-  return {{"cam_R_m2c", R}, {"cam_t_m2c", t}};
-}
-
 json evidence_json(const HypothesisEvidence& e) {
   return {{"rendered_px", e.rendered_px}, {"no_depth_px", e.no_depth_px}, {"inlier_px", e.inlier_px},
           {"occluded_px", e.occluded_px}, {"conflict_px", e.conflict_px}, {"hue_px", e.hue_px},
@@ -129,6 +122,15 @@ json scene_json(const SceneRecord& s) {
   return j;
 }
 
+}  // namespace
+
+json pose_json(const Pose& T) {
+  json R = json::array(), t = json::array();
+  for (int k = 0; k < 9; ++k) R.push_back(T.R(k / 3, k % 3));
+  for (int k = 0; k < 3; ++k) t.push_back(T.t[k] * 1e3);
+  return {{"cam_R_m2c", R}, {"cam_t_m2c", t}};
+}
+
 json image_json(const ImageRecord& im) {
   json hyps = json::array();
   int accepted = 0;
@@ -150,8 +152,6 @@ json image_json(const ImageRecord& im) {
   return j;
 }
 
-}  // namespace
-
 const char* visibility_name(SiteVisibility v) {
   switch (v) {
     case SiteVisibility::Visible: return "visible";
@@ -162,6 +162,41 @@ const char* visibility_name(SiteVisibility v) {
     case SiteVisibility::Flat: return "flat";
   }
   return "unknown";
+}
+
+json error_json(const ReportError& e) {
+  json j = {{"file", e.file}, {"message", e.message}};
+  if (e.line > 0) j["line"] = e.line;
+  if (e.scene_id >= 0) j["scene_id"] = e.scene_id;
+  if (e.im_id >= 0) j["im_id"] = e.im_id;
+  return j;
+}
+
+json verify_params_json(const VerifyParams& p) { return params_json(p); }
+
+json scene_params_json(const SceneParams& sp, const SearchParams& search) {
+  return {{"conflict_weight", sp.conflict_weight},
+          {"clutter_weight", sp.clutter_weight},
+          {"duplicity_weight", sp.duplicity_weight},
+          {"floating_weight", sp.floating_weight},
+          {"box_shrink", sp.box_shrink},
+          {"box_margin_m", sp.box_margin_m},
+          {"clutter_margin_m", f32(sp.compose.clutter_margin_m)},
+          {"max_penetration_m", sp.max_penetration_m},
+          {"max_float_m", sp.max_float_m},
+          {"max_exhaustive", search.max_exhaustive},
+          {"fallback", search_name(search.fallback)},
+          {"max_evaluations", search.max_evaluations},
+          {"seed", search.seed}};
+}
+
+Status write_json(const std::string& path, const json& doc) {
+  std::ofstream out(path, std::ios::binary | std::ios::trunc);
+  if (!out) return Error{path + ": cannot open the file for writing"};
+  out << doc.dump(2) << "\n";
+  out.flush();
+  if (!out) return Error{path + ": write error"};
+  return {};
 }
 
 Status write_report(const std::string& path, const RunReport& r) {
@@ -177,13 +212,7 @@ Status write_report(const std::string& path, const RunReport& r) {
       else ++rejected;
     }
   }
-  for (const ReportError& e : r.errors) {
-    json j = {{"file", e.file}, {"message", e.message}};
-    if (e.line > 0) j["line"] = e.line;
-    if (e.scene_id >= 0) j["scene_id"] = e.scene_id;
-    if (e.im_id >= 0) j["im_id"] = e.im_id;
-    errors.push_back(j);
-  }
+  for (const ReportError& e : r.errors) errors.push_back(error_json(e));
   const json doc = {{"hvs_report_version", 1},
                     {"dataset", r.dataset},
                     {"hypotheses_csv", r.hypotheses_csv},
@@ -192,20 +221,7 @@ Status write_report(const std::string& path, const RunReport& r) {
                     {"device", r.device},
                     {"params", params_json(r.params)},
                     {"search", r.search},
-                    {"scene_params",
-                     {{"conflict_weight", r.scene_params.conflict_weight},
-                      {"clutter_weight", r.scene_params.clutter_weight},
-                      {"duplicity_weight", r.scene_params.duplicity_weight},
-                      {"floating_weight", r.scene_params.floating_weight},
-                      {"box_shrink", r.scene_params.box_shrink},
-                      {"box_margin_m", r.scene_params.box_margin_m},
-                      {"clutter_margin_m", f32(r.scene_params.compose.clutter_margin_m)},
-                      {"max_penetration_m", r.scene_params.max_penetration_m},
-                      {"max_float_m", r.scene_params.max_float_m},
-                      {"max_exhaustive", r.search_params.max_exhaustive},
-                      {"fallback", search_name(r.search_params.fallback)},
-                      {"max_evaluations", r.search_params.max_evaluations},
-                      {"seed", r.search_params.seed}}},
+                    {"scene_params", scene_params_json(r.scene_params, r.search_params)},
                     {"summary",
                      {{"images", r.images.size()},
                       {"images_verified", verified},
@@ -220,12 +236,7 @@ Status write_report(const std::string& path, const RunReport& r) {
                       {"wall_s", num(r.wall_s)}}},
                     {"images", images},
                     {"errors", errors}};
-  std::ofstream out(path, std::ios::binary | std::ios::trunc);
-  if (!out) return Error{path + ": cannot open the file for writing"};
-  out << doc.dump(2) << "\n";
-  out.flush();
-  if (!out) return Error{path + ": write error"};
-  return {};
+  return write_json(path, doc);
 }
 
 }  // namespace hvs::app

@@ -1,5 +1,7 @@
 #pragma once
 // What `hvs verify` did, as plain records, and their report.json form (README.md, "report.json").
+#include <nlohmann/json.hpp>
+
 #include <optional>
 #include <string>
 #include <vector>
@@ -72,5 +74,13 @@ const char* visibility_name(SiteVisibility v);  ///< "visible", "outside_frame",
 
 /// Writes the report as indented JSON.
 Status write_report(const std::string& path, const RunReport& report);
+
+// The pieces of the report, for other commands' reports (`hvs recognize`).
+nlohmann::json pose_json(const Pose& T_cam_model);  ///< {cam_R_m2c (9, row-major), cam_t_m2c (3, mm)}
+nlohmann::json image_json(const ImageRecord& image);     ///< one entry of `images[]`
+nlohmann::json error_json(const ReportError& error);     ///< one entry of `errors[]`
+nlohmann::json verify_params_json(const VerifyParams& params);  ///< `params`
+nlohmann::json scene_params_json(const SceneParams& scene, const SearchParams& search);  ///< `scene_params`
+Status write_json(const std::string& path, const nlohmann::json& doc);  ///< indented, with a final newline
 
 }  // namespace hvs::app
