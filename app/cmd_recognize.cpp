@@ -59,12 +59,14 @@ struct RecognizeParams {
   double max_extent_slack_m = 0.01;   ///< a segment reaching farther than diameter + this from its centroid is
                                       ///< not one instance of the model
   double min_extent_fraction = 0.15;  ///< ... nor one that reaches less than this x diameter
-  match::CandidateModelParams candidate_model = [] {
-    match::CandidateModelParams c;
-    c.voxel_m = 0.003;  // the polish needs a dense model sample
+  match::CandidateModelParams candidate_model;  ///< the generators' model sample (4 mm)
+  double polish_voxel_m = 0.0025;               ///< the polish's denser one: 4 mm leaves a millimetre of bias
+  match::CandidateParams candidates = [] {
+    match::CandidateParams c;
+    c.refine_best = 6;  // a box seen from above fits equally well turned by 180 degrees: keep both and more
+    c.top_k = 4;
     return c;
   }();
-  match::CandidateParams candidates;
   match::PpfParams ppf;
   PolishParams polish;
 };
@@ -243,13 +245,16 @@ Status segment_image(RecognizedImage& im, const Frame& frame, const std::optiona
 struct MatchModel {
   const Model* model = nullptr;
   match::CandidateModel icp;
+  match::CandidateModel dense;  ///< the same model sampled more densely, for the polish
   std::optional<match::PpfModel> ppf;
   std::string ppf_error;  ///< why there is no PPF table
   bool ppf_tried = false;
 };
 
+/// Fitness saturates near 1 once polished: fitness x model coverage first, then RMSE.
 bool better(const match::Candidate& a, const match::Candidate& b) {
-  return a.fitness != b.fitness ? a.fitness > b.fitness : a.inlier_rmse < b.inlier_rmse;
+  const double sa = a.fitness * a.model_coverage, sb = b.fitness * b.model_coverage;
+  return std::abs(sa - sb) > 1e-3 ? sa > sb : a.inlier_rmse < b.inlier_rmse;
 }
 
 /// Step 2: candidates for every (segment, model): multi-start ICP, and point-pair features where no ICP
@@ -296,7 +301,7 @@ void generate_candidates(RecognizedImage& im, std::map<int, MatchModel>& models,
       // the generators' duplicate distance of a better one count once.
       PolishParams pp = p.polish;
       pp.score_distance_m = p.candidates.fine_max_correspondence_m;
-      for (match::Candidate& k : found) k = polish_candidate(pts, m.icp, k, pp);
+      for (match::Candidate& k : found) k = polish_candidate(pts, m.dense, k, pp);
       std::sort(found.begin(), found.end(), better);
       std::vector<match::Candidate> unique;
       for (const match::Candidate& k : found) {
@@ -419,6 +424,12 @@ json params_report(const RecognizeParams& p) {
           {"min_segment_points", p.min_segment_points},
           {"max_extent_slack_m", p.max_extent_slack_m},
           {"min_extent_fraction", p.min_extent_fraction},
+          {"polish",
+           {{"model_voxel_m", p.polish_voxel_m},
+            {"max_pair_m", p.polish.max_pair_m},
+            {"max_iterations", p.polish.max_iterations},
+            {"min_view_cos", p.polish.min_view_cos},
+            {"max_move_m", p.polish.max_move_m}}},
           {"candidates",
            {{"model_voxel_m", p.candidate_model.voxel_m},
             {"rotations_about_normal", c.rotations_about_normal},
@@ -619,12 +630,17 @@ int run_recognize(const RecognizeCommandArgs& args) {
       problem({dataset->model_path(m.id), 0, -1, -1, s.message()});
       continue;
     }
+    match::CandidateModelParams dense_params = params.candidate_model;
+    dense_params.voxel_m = params.polish_voxel_m;
     auto cm = match::CandidateModel::create(loaded.models.at(m.id), params.candidate_model);
-    if (!cm) {
-      problem({dataset->model_path(m.id), 0, -1, -1, "obj_id " + std::to_string(m.id) + ": " + cm.message()});
+    auto dense = cm ? match::CandidateModel::create(loaded.models.at(m.id), dense_params) : cm;
+    if (!cm || !dense) {
+      problem({dataset->model_path(m.id), 0, -1, -1,
+               "obj_id " + std::to_string(m.id) + ": " + (cm ? dense.message() : cm.message())});
       continue;
     }
-    match_models.emplace(m.id, MatchModel{&loaded.models.at(m.id), std::move(cm).value(), std::nullopt, "", false});
+    match_models.emplace(m.id, MatchModel{&loaded.models.at(m.id), std::move(cm).value(), std::move(dense).value(),
+                                          std::nullopt, "", false});
     for (const CorrelationSite& s : m.sites) site_names[m.id].push_back(s.name);
   }
   if (match_models.empty()) {
