@@ -6,3 +6,7 @@ hvs_add_test(test_cli_verify SOURCES app/test_cli_verify.cpp
   LIBS GTest::gmock hvs::core nlohmann_json::nlohmann_json opencv_core opencv_imgproc opencv_imgcodecs)
 add_dependencies(test_cli_verify hvs)
 target_compile_definitions(test_cli_verify PRIVATE HVS_CLI="$<TARGET_FILE:hvs>")
+hvs_add_test(test_cli_recognize SOURCES app/test_cli_recognize.cpp
+  LIBS GTest::gmock hvs::core nlohmann_json::nlohmann_json opencv_core opencv_imgcodecs)
+add_dependencies(test_cli_recognize hvs)
+target_compile_definitions(test_cli_recognize PRIVATE HVS_CLI="$<TARGET_FILE:hvs>")
