@@ -12,5 +12,9 @@ cmake --build "$BUILD_DIR" -j"$(nproc)" --target hvs
 OUT=${OUT:-out/demo}
 "$BUILD_DIR/app/hvs" verify --dataset assets/demo --hypotheses assets/demo/hypotheses.csv \
   --out "$OUT/results.csv" --report "$OUT/report.json" --overlays "$OUT"
+# Recognition without hypotheses: change detection against the demo's before frame (the empty table), ICP / PPF
+# candidates for every segment and model, the scene search; recognized.csv, recognize_report.json, recognize/.
+"$BUILD_DIR/app/hvs" recognize --dataset assets/demo --out "$OUT/recognized.csv" \
+  --report "$OUT/recognize_report.json" --overlays "$OUT/recognize"
 echo "demo: results in $OUT"
 ls -1 "$OUT"
