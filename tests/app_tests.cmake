@@ -11,3 +11,7 @@ hvs_add_test(test_scene_export SOURCES app/test_scene_export.cpp ${PROJECT_SOURC
   LIBS GTest::gmock hvs::core nlohmann_json::nlohmann_json opencv_core opencv_imgproc opencv_imgcodecs)
 add_dependencies(test_scene_export hvs)
 target_compile_definitions(test_scene_export PRIVATE HVS_CLI="$<TARGET_FILE:hvs>")
+hvs_add_test(test_cli_recognize SOURCES app/test_cli_recognize.cpp
+  LIBS GTest::gmock hvs::core nlohmann_json::nlohmann_json opencv_core opencv_imgcodecs)
+add_dependencies(test_cli_recognize hvs)
+target_compile_definitions(test_cli_recognize PRIVATE HVS_CLI="$<TARGET_FILE:hvs>")
