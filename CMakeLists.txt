@@ -27,7 +27,24 @@ add_library(hvs::warnings ALIAS hvs_warnings)
 set(HVS_SHARED_DATA "${CMAKE_SOURCE_DIR}/../shared/data" CACHE PATH "Third-party test data")
 get_filename_component(HVS_SHARED_DATA "${HVS_SHARED_DATA}" ABSOLUTE)
 
+option(HVS_FUZZ "Build only core/ and the libFuzzer targets of fuzz/ (clang; scripts/fuzz.sh)" OFF)
+
 find_package(Eigen3 3.3 REQUIRED NO_MODULE)
+if(HVS_FUZZ)
+  # A separate build folder (build-fuzz) with nothing but core/ and the fuzz targets: no Vulkan.
+  if(NOT CMAKE_CXX_COMPILER_ID MATCHES "Clang")
+    message(FATAL_ERROR "HVS_FUZZ needs clang (CC=clang CXX=clang++): libFuzzer is part of clang")
+  endif()
+  find_package(OpenCV REQUIRED COMPONENTS core imgproc imgcodecs)
+  find_package(nlohmann_json REQUIRED)
+  # Coverage instrumentation and sanitizers for core/; the fuzz targets add the libFuzzer main.
+  add_compile_options(-fsanitize=fuzzer-no-link,address,undefined -fno-sanitize-recover=undefined
+                      -fno-omit-frame-pointer -g)
+  add_link_options(-fsanitize=address,undefined)
+  add_subdirectory(core)
+  add_subdirectory(fuzz)
+  return()
+endif()
 find_package(Vulkan REQUIRED)
 find_package(OpenCV REQUIRED COMPONENTS core imgproc imgcodecs)
 find_package(nlohmann_json REQUIRED)

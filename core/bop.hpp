@@ -1,9 +1,11 @@
 #pragma once
 // BOP dataset reader (scenewise layout, ECOSYSTEM.md §1.1) and the BOP19 results CSV (§1.2).
 // Millimetres exist only at this edge: everything returned is in metres.
+#include <cstdint>
 #include <map>
 #include <optional>
 #include <string>
+#include <string_view>
 #include <vector>
 
 #include "core/frame.hpp"
@@ -61,10 +63,22 @@ Result<std::map<int, std::vector<BopGtEntry>>> read_scene_gt(const std::string& 
 /// models_info.json, keyed by obj_id.
 Result<std::map<int, BopModelInfo>> read_models_info(const std::string& path);
 
+/// Bounds on an image read from a file or from bytes. The sizes are checked on the file's header (PNG, JPEG
+/// or TIFF; other formats are refused) before anything is decoded, so a small file cannot ask for a huge buffer.
+struct ImageLimits {
+  int max_side = Camera::kMaxSide;                 ///< largest width or height [px]
+  uint64_t max_pixels = uint64_t{1} << 26;         ///< largest width * height [px] (64 Mpx)
+  uint64_t max_file_bytes = uint64_t{1} << 30;     ///< largest encoded image [bytes]
+};
+
 /// 16-bit depth PNG -> float metres (raw * depth_scale / 1000; 0 stays 0).
-Result<DepthImage> read_depth_png(const std::string& path, double depth_scale);
+Result<DepthImage> read_depth_png(const std::string& path, double depth_scale, const ImageLimits& limits = {});
 /// 8-bit RGB PNG/JPEG (grey images are expanded) -> RGB8.
-Result<ColorImage> read_color_image(const std::string& path);
+Result<ColorImage> read_color_image(const std::string& path, const ImageLimits& limits = {});
+/// The same decoders on an encoded image in memory (a frame from the network); errors start with `what`.
+Result<DepthImage> decode_depth_image(std::string_view bytes, double depth_scale, const std::string& what,
+                                      const ImageLimits& limits = {});
+Result<ColorImage> decode_color_image(std::string_view bytes, const std::string& what, const ImageLimits& limits = {});
 /// Writes float metres as a 16-bit PNG in millimetres (value / depth_scale), 0 = empty.
 Status write_depth_png(const std::string& path, const DepthImage& depth, double depth_scale = 1.0);
 Status write_color_png(const std::string& path, const ColorImage& color);

@@ -1,5 +1,6 @@
 // PNG/JPEG reading and writing through OpenCV (only here: no OpenCV type leaves this file).
 #include <cmath>
+#include <cstring>
 #include <opencv2/core.hpp>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
@@ -22,22 +23,111 @@ std::string describe(const cv::Mat& m) {
   return os.str();
 }
 
-/// cv::imread that never throws; errors name the path.
-Result<cv::Mat> imread_checked(const std::string& path, int flags) {
-  if (!detail::file_exists(path)) return Error{path + ": image file does not exist"};
+/// Width and height from an image file's header, without decoding it.
+struct HeaderSize {
+  uint64_t width = 0, height = 0;
+};
+
+uint32_t be32(const unsigned char* p) { return uint32_t{p[0]} << 24 | uint32_t{p[1]} << 16 | uint32_t{p[2]} << 8 | p[3]; }
+uint16_t be16(const unsigned char* p) { return static_cast<uint16_t>(p[0] << 8 | p[1]); }
+
+/// PNG: the IHDR chunk must come first (PNG spec 5.6). JPEG: the first SOFn marker segment. TIFF: the first IFD's
+/// ImageWidth (256) and ImageLength (257). Anything else is refused: OpenCV's other decoders are not exposed.
+Result<HeaderSize> header_size(std::string_view b, const std::string& what) {
+  const auto* p = reinterpret_cast<const unsigned char*>(b.data());
+  const size_t n = b.size();
+  auto bad = [&](const char* format) { return Error{what + ": cannot decode the image (corrupt " + std::string(format) + " header)"}; };
+  if (n >= 8 && std::memcmp(p, "\x89PNG\r\n\x1a\n", 8) == 0) {
+    if (n < 24 || std::memcmp(p + 12, "IHDR", 4) != 0) return bad("PNG");
+    return HeaderSize{be32(p + 16), be32(p + 20)};
+  }
+  if (n >= 3 && p[0] == 0xFF && p[1] == 0xD8 && p[2] == 0xFF) {
+    size_t i = 2;
+    while (i + 4 <= n) {
+      if (p[i] != 0xFF) return bad("JPEG");
+      const unsigned m = p[i + 1];
+      if (m == 0xFF) {  // fill byte
+        ++i;
+        continue;
+      }
+      if (m == 0xD8 || m == 0x01 || (m >= 0xD0 && m <= 0xD7)) {  // markers without a length
+        i += 2;
+        continue;
+      }
+      if (m == 0xD9 || m == 0xDA) break;  // end of image / start of scan before any frame header
+      const size_t len = be16(p + i + 2);
+      if (len < 2) return bad("JPEG");
+      const bool sof = m >= 0xC0 && m <= 0xCF && m != 0xC4 && m != 0xC8 && m != 0xCC;
+      if (sof) {
+        if (len < 7 || i + 9 > n) return bad("JPEG");
+        return HeaderSize{be16(p + i + 7), be16(p + i + 5)};
+      }
+      i += 2 + len;
+    }
+    return bad("JPEG");
+  }
+  const bool le = n >= 4 && std::memcmp(p, "II*\0", 4) == 0, be = n >= 4 && std::memcmp(p, "MM\0*", 4) == 0;
+  if (le || be) {
+    auto u16 = [&](size_t o) -> uint32_t { return le ? (p[o] | p[o + 1] << 8) : be16(p + o); };
+    auto u32 = [&](size_t o) -> uint32_t {
+      return le ? (uint32_t{p[o]} | uint32_t{p[o + 1]} << 8 | uint32_t{p[o + 2]} << 16 | uint32_t{p[o + 3]} << 24)
+                : be32(p + o);
+    };
+    if (n < 8) return bad("TIFF");
+    const uint64_t ifd = u32(4);
+    if (ifd + 2 > n) return bad("TIFF");
+    const uint32_t entries = u16(ifd);
+    HeaderSize s;
+    for (uint32_t e = 0; e < entries; ++e) {
+      const uint64_t o = ifd + 2 + uint64_t{12} * e;
+      if (o + 12 > n) return bad("TIFF");
+      const uint32_t tag = u16(o), type = u16(o + 2);
+      const uint32_t v = type == 3 ? u16(o + 8) : u32(o + 8);  // SHORT or LONG
+      if (tag == 256) s.width = v;
+      if (tag == 257) s.height = v;
+    }
+    if (s.width == 0 || s.height == 0) return bad("TIFF");
+    return s;
+  }
+  return Error{what + ": cannot decode the image (not a PNG, JPEG or TIFF file)"};
+}
+
+/// cv::imdecode that never throws, after the header's size has been checked against the limits.
+Result<cv::Mat> decode_checked(std::string_view bytes, int flags, const std::string& what, const ImageLimits& lim) {
+  if (bytes.size() > lim.max_file_bytes)
+    return Error{what + ": image file is " + std::to_string(bytes.size()) + " bytes, more than the limit of " +
+                 std::to_string(lim.max_file_bytes) + " (ImageLimits::max_file_bytes)"};
+  Result<HeaderSize> hs = header_size(bytes, what);
+  if (!hs) return hs.error();
+  if (hs->width > static_cast<uint64_t>(lim.max_side) || hs->height > static_cast<uint64_t>(lim.max_side) ||
+      hs->width * hs->height > lim.max_pixels) {
+    std::ostringstream os;
+    os << what << ": image is " << hs->width << "x" << hs->height << ", larger than " << lim.max_side
+       << " px per side or " << lim.max_pixels << " px in all (ImageLimits::max_side, max_pixels)";
+    return Error{os.str()};
+  }
   cv::Mat m;
   try {
-    m = cv::imread(path, flags);
+    const cv::Mat raw(1, static_cast<int>(bytes.size()), CV_8UC1, const_cast<char*>(bytes.data()));
+    m = cv::imdecode(raw, flags);
   } catch (const std::exception& e) {
-    return Error{path + ": cannot decode the image (" + e.what() + ")"};
+    return Error{what + ": cannot decode the image (" + e.what() + ")"};
   }
-  if (m.empty()) return Error{path + ": cannot decode the image (unsupported or corrupt file)"};
-  if (m.cols > Camera::kMaxSide || m.rows > Camera::kMaxSide) {
+  if (m.empty()) return Error{what + ": cannot decode the image (unsupported or corrupt file)"};
+  if (m.cols > lim.max_side || m.rows > lim.max_side) {  // a decoder that disagrees with the header
     std::ostringstream os;
-    os << path << ": image is " << m.cols << "x" << m.rows << ", larger than " << Camera::kMaxSide << " px per side";
+    os << what << ": image is " << m.cols << "x" << m.rows << ", larger than " << lim.max_side << " px per side";
     return Error{os.str()};
   }
   return m;
+}
+
+/// The file's bytes (bounded), then decode_checked; errors name the path.
+Result<cv::Mat> imread_checked(const std::string& path, int flags, const ImageLimits& lim = {}) {
+  if (!detail::file_exists(path)) return Error{path + ": image file does not exist"};
+  Result<std::string> bytes = detail::read_file_bytes(path, lim.max_file_bytes);
+  if (!bytes) return bytes.error();
+  return decode_checked(*bytes, flags, path, lim);
 }
 
 Status imwrite_checked(const std::string& path, const cv::Mat& m) {
@@ -49,16 +139,10 @@ Status imwrite_checked(const std::string& path, const cv::Mat& m) {
   return Status::Ok();
 }
 
-}  // namespace
-
-Result<DepthImage> read_depth_png(const std::string& path, double depth_scale) {
-  if (!std::isfinite(depth_scale) || depth_scale <= 0)
-    return Error{path + ": depth_scale must be finite and > 0 (got " + std::to_string(depth_scale) + ")"};
-  // IMREAD_UNCHANGED keeps the stored depth and channel count (the default flags give 8UC3).
-  Result<cv::Mat> m = imread_checked(path, cv::IMREAD_UNCHANGED | cv::IMREAD_ANYDEPTH);
+Result<DepthImage> to_depth(Result<cv::Mat> m, double depth_scale, const std::string& what) {
   if (!m) return m.error();
   if (m->type() != CV_16UC1)
-    return Error{path + ": depth image must be a 16-bit single-channel PNG, but it is " + describe(*m)};
+    return Error{what + ": depth image must be a 16-bit single-channel PNG, but it is " + describe(*m)};
   DepthImage out(m->cols, m->rows, 0.f);
   const double to_m = depth_scale / 1000.0;
   for (int v = 0; v < m->rows; ++v) {
@@ -68,23 +152,31 @@ Result<DepthImage> read_depth_png(const std::string& path, double depth_scale) {
   return out;
 }
 
-Result<ColorImage> read_color_image(const std::string& path) {
-  Result<cv::Mat> m = imread_checked(path, cv::IMREAD_UNCHANGED);
+Status check_depth_scale(double depth_scale, const std::string& what) {
+  if (!std::isfinite(depth_scale) || depth_scale <= 0)
+    return Error{what + ": depth_scale must be finite and > 0 (got " + std::to_string(depth_scale) + ")"};
+  return Status::Ok();
+}
+
+// IMREAD_UNCHANGED keeps the stored depth and channel count (the default flags give 8UC3).
+constexpr int kDepthFlags = cv::IMREAD_UNCHANGED | cv::IMREAD_ANYDEPTH;
+
+Result<ColorImage> to_color(Result<cv::Mat> m, const std::string& what) {
   if (!m) return m.error();
   cv::Mat img = *m;
   if (img.depth() == CV_16U) img.convertTo(img, CV_8U, 1.0 / 257.0);
   if (img.depth() != CV_8U)
-    return Error{path + ": colour image must be 8 or 16 bits per channel, but it is " + describe(img)};
+    return Error{what + ": colour image must be 8 or 16 bits per channel, but it is " + describe(img)};
   cv::Mat rgb;
   try {
     switch (img.channels()) {
       case 1: cv::cvtColor(img, rgb, cv::COLOR_GRAY2RGB); break;
       case 3: cv::cvtColor(img, rgb, cv::COLOR_BGR2RGB); break;
       case 4: cv::cvtColor(img, rgb, cv::COLOR_BGRA2RGB); break;
-      default: return Error{path + ": colour image has " + std::to_string(img.channels()) + " channels"};
+      default: return Error{what + ": colour image has " + std::to_string(img.channels()) + " channels"};
     }
   } catch (const std::exception& e) {
-    return Error{path + ": cannot convert the image to RGB (" + e.what() + ")"};
+    return Error{what + ": cannot convert the image to RGB (" + e.what() + ")"};
   }
   ColorImage out(rgb.cols, rgb.rows);
   for (int v = 0; v < rgb.rows; ++v) {
@@ -92,6 +184,27 @@ Result<ColorImage> read_color_image(const std::string& path) {
     for (int u = 0; u < rgb.cols; ++u) out.at(u, v) = Rgb8{row[u][0], row[u][1], row[u][2]};
   }
   return out;
+}
+
+}  // namespace
+
+Result<DepthImage> read_depth_png(const std::string& path, double depth_scale, const ImageLimits& limits) {
+  if (Status s = check_depth_scale(depth_scale, path); !s) return s.error();
+  return to_depth(imread_checked(path, kDepthFlags, limits), depth_scale, path);
+}
+
+Result<DepthImage> decode_depth_image(std::string_view bytes, double depth_scale, const std::string& what,
+                                      const ImageLimits& limits) {
+  if (Status s = check_depth_scale(depth_scale, what); !s) return s.error();
+  return to_depth(decode_checked(bytes, kDepthFlags, what, limits), depth_scale, what);
+}
+
+Result<ColorImage> read_color_image(const std::string& path, const ImageLimits& limits) {
+  return to_color(imread_checked(path, cv::IMREAD_UNCHANGED, limits), path);
+}
+
+Result<ColorImage> decode_color_image(std::string_view bytes, const std::string& what, const ImageLimits& limits) {
+  return to_color(decode_checked(bytes, cv::IMREAD_UNCHANGED, what, limits), what);
 }
 
 Status write_depth_png(const std::string& path, const DepthImage& depth, double depth_scale) {
