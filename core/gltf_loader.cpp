@@ -425,8 +425,55 @@ class GltfBuilder {
   size_t vertex_total_ = 0, triangle_total_ = 0, visits_ = 0;
 };
 
+/// What the image loader and the file reader below need while tinygltf parses.
+struct LoadContext {
+  const ModelLoadOptions* options = nullptr;
+  const tinygltf::Model* model = nullptr;  ///< the model being filled: its buffers are parsed before its images
+};
+
+/// tinygltf's image loader behind two checks. (1) An image stored in a bufferView: tinygltf 2.7 hands the view's
+/// bytes over without checking that the view lies inside its buffer (found by fuzz_gltf: a heap-buffer-overflow
+/// in stb_image), so the bounds are checked here. (2) The size on the image header: stb_image would allocate
+/// width x height x channels before it finds out that a tiny file holds no such image.
+bool load_bounded_image(tinygltf::Image* image, const int index, std::string* err, std::string* warn, int req_w,
+                        int req_h, const unsigned char* bytes, int size, void* user) {
+  const LoadContext& ctx = *static_cast<const LoadContext*>(user);
+  if (image->bufferView >= 0) {  // tinygltf has checked that the view and its buffer exist
+    const tinygltf::BufferView& bv = ctx.model->bufferViews[static_cast<size_t>(image->bufferView)];
+    const size_t have = ctx.model->buffers[static_cast<size_t>(bv.buffer)].data.size();
+    if (bv.byteOffset > have || bv.byteLength > have - bv.byteOffset || size < 0) {
+      if (err)
+        *err += "image " + std::to_string(index) + ": bufferView " + std::to_string(image->bufferView) + " (offset " +
+                std::to_string(bv.byteOffset) + ", length " + std::to_string(bv.byteLength) +
+                ") is out of bounds of buffer " + std::to_string(bv.buffer) + " (" + std::to_string(have) + " bytes)";
+      return false;
+    }
+  }
+  const uint64_t max_pixels = ctx.options->max_texture_pixels;
+  int w = 0, h = 0, comp = 0;
+  if (stbi_info_from_memory(bytes, size, &w, &h, &comp) &&
+      static_cast<uint64_t>(w) * static_cast<uint64_t>(h) > max_pixels) {
+    if (err)
+      *err += "image " + std::to_string(index) + " is " + std::to_string(w) + "x" + std::to_string(h) +
+              ", more than the limit of " + std::to_string(max_pixels) + " pixels (ModelLoadOptions::max_texture_pixels)";
+    return false;
+  }
+  return tinygltf::LoadImageData(image, index, err, warn, req_w, req_h, bytes, size, nullptr);
+}
+
+/// External buffers and images (uri relative to the file) are read with the same size bound as the file itself.
+bool read_bounded_file(std::vector<unsigned char>* out, std::string* err, const std::string& path, void* user) {
+  Result<std::string> bytes = detail::read_file_bytes(path, static_cast<const LoadContext*>(user)->options->max_file_bytes);
+  if (!bytes) {
+    if (err) *err += bytes.message() + "\n";
+    return false;
+  }
+  out->assign(bytes->begin(), bytes->end());
+  return true;
+}
+
 Result<Model> load_gltf_impl(const std::string& path, const ModelLoadOptions& options) {
-  Result<std::string> bytes = detail::read_file_bytes(path, uint64_t{1} << 32);
+  Result<std::string> bytes = detail::read_file_bytes(path, options.max_file_bytes);
   if (!bytes) return bytes.error();
   for (const std::string& ext : required_extensions(*bytes))
     if (!kSupportedRequired.count(ext)) return Error{path + ": extension " + ext + " is required but not supported"};
@@ -436,6 +483,9 @@ Result<Model> load_gltf_impl(const std::string& path, const ModelLoadOptions& op
   bool ok = false;
   try {
     tinygltf::TinyGLTF loader;
+    LoadContext ctx{&options, &gm};
+    loader.SetImageLoader(load_bounded_image, &ctx);
+    loader.SetFsCallbacks({&tinygltf::FileExists, &tinygltf::ExpandFilePath, &read_bounded_file, &tinygltf::WriteWholeFile, &ctx});
     const std::string base_dir = detail::directory_of(path);
     if (bytes->size() >= 4 && bytes->compare(0, 4, "glTF") == 0)
       ok = loader.LoadBinaryFromMemory(&gm, &err, &warn, reinterpret_cast<const unsigned char*>(bytes->data()),

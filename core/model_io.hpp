@@ -10,6 +10,7 @@
 // PLY/PCD colours are taken as sRGB already. Alpha is kept only for glTF materials with alphaMode BLEND or
 // MASK (otherwise 255). Texture coordinates follow glTF: v down, (0,0) = top-left of the texture's first
 // row; PLY texture_u/texture_v (and face `texcoord`) have v up and are flipped (v' = 1 - v).
+#include <cstdint>
 #include <string>
 
 #include "core/model.hpp"
@@ -25,6 +26,8 @@ struct ModelLoadOptions {
   float point_radius = 0;              ///< disc radius for point sets [m]; 0 = estimated from point spacing
   size_t max_vertices = 20'000'000;    ///< refuse files with more vertices / points
   size_t max_triangles = 20'000'000;   ///< refuse files with more triangles
+  uint64_t max_texture_pixels = uint64_t{1} << 26;  ///< refuse glTF textures with more pixels (checked on the header)
+  uint64_t max_file_bytes = uint64_t{1} << 32;      ///< refuse model files (and glTF external buffers) larger than this
 };
 
 /// glTF 2.0: external, embedded (.glb BIN chunk) and data-URI buffers; all mesh primitives of the default

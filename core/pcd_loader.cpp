@@ -2,6 +2,7 @@
 #include <charconv>
 #include <cmath>
 #include <cstring>
+#include <limits>
 #include <sstream>
 #include <string_view>
 
@@ -213,7 +214,7 @@ bool decode_ascii(const PcdField& f, std::string_view tok, Value& v) {
 }
 
 Result<Model> load_pcd_impl(const std::string& path, const ModelLoadOptions& options) {
-  Result<std::string> bytes = detail::read_file_bytes(path);
+  Result<std::string> bytes = detail::read_file_bytes(path, options.max_file_bytes);
   if (!bytes) return bytes.error();
   Result<PcdHeader> hr = parse_header(*bytes, path);
   if (!hr) return hr.error();
@@ -244,6 +245,12 @@ Result<Model> load_pcd_impl(const std::string& path, const ModelLoadOptions& opt
     uint32_t csize = 0, usize = 0;
     std::memcpy(&csize, body.data(), 4);
     std::memcpy(&usize, body.data() + 4, 4);
+    // LZF turns 3 input bytes into at most 264 (a back reference of 7 + 255 + 2): a larger size is a lie, and
+    // would otherwise be allocated before decompression finds out.
+    if (usize > uint64_t{88} * csize)
+      return fail("binary_compressed data says " + std::to_string(usize) + " uncompressed bytes, more than " +
+                  std::to_string(csize) + " compressed LZF bytes can hold");
+    if (rec != 0 && n > std::numeric_limits<uint64_t>::max() / rec) return fail("the point records are too large");
     if (usize != static_cast<uint64_t>(n) * rec)
       return fail("binary_compressed data says " + std::to_string(usize) + " uncompressed bytes, but " +
                   std::to_string(n) + " points need " + std::to_string(n * rec));

@@ -411,7 +411,7 @@ class PlyReader {
 };
 
 Result<Model> load_ply_impl(const std::string& path, const ModelLoadOptions& options) {
-  Result<std::string> bytes = detail::read_file_bytes(path);
+  Result<std::string> bytes = detail::read_file_bytes(path, options.max_file_bytes);
   if (!bytes) return bytes.error();
   Result<PlyHeader> header = parse_header(*bytes, path);
   if (!header) return header.error();

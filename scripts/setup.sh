@@ -10,6 +10,7 @@ PACKAGES=(
   libglm-dev libtinygltf-dev libstb-dev libopencv-dev libeigen3-dev libpcl-dev
   libmeshoptimizer-dev nlohmann-json3-dev libcli11-dev libnanoflann-dev
   libgtest-dev libgmock-dev libbenchmark-dev
+  clang libclang-rt-14-dev llvm python3
 )
 
 missing=()

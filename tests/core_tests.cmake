@@ -10,3 +10,5 @@ hvs_add_test(test_core_pcd SOURCES core/test_pcd.cpp core/test_util.cpp LIBS ${H
 hvs_add_test(test_core_bop SOURCES core/test_bop.cpp core/test_util.cpp
              LIBS ${HVS_CORE_TEST_LIBS} opencv_core opencv_imgcodecs)
 hvs_add_test(test_core_csv SOURCES core/test_csv.cpp core/test_util.cpp LIBS ${HVS_CORE_TEST_LIBS})
+# Limits by construction and the regression inputs of the fuzzers (fuzz/regressions/, HARDENING.md).
+hvs_add_test(test_core_hardening SOURCES core/test_hardening.cpp core/test_util.cpp LIBS ${HVS_CORE_TEST_LIBS})

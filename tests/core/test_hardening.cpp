@@ -1,0 +1,150 @@
+// Limits by construction and the inputs the fuzzers found (fuzz/regressions/): every size that comes from a
+// file is bounded before allocation, by a named limit the error message names.
+#include <gmock/gmock.h>
+#include <gtest/gtest.h>
+
+#include <cstring>
+#include <string>
+
+#include "core/bop.hpp"
+#include "core/model_io.hpp"
+#include "tests/core/test_util.hpp"
+
+namespace hvs {
+namespace {
+using ::testing::HasSubstr;
+
+void put_be32(std::string& s, uint32_t v) {
+  for (int k = 3; k >= 0; --k) s.push_back(static_cast<char>((v >> (8 * k)) & 255));
+}
+
+/// A PNG signature and IHDR chunk only (what the size check reads); the CRC is not checked there.
+std::string png_header(uint32_t w, uint32_t h) {
+  std::string s("\x89PNG\r\n\x1a\n", 8);
+  put_be32(s, 13);
+  s += "IHDR";
+  put_be32(s, w);
+  put_be32(s, h);
+  s += std::string("\x10\x00\x00\x00\x00", 5);  // 16-bit grey
+  put_be32(s, 0);
+  return s;
+}
+
+TEST(CoreHardening, ImageSizesAreCheckedOnTheHeaderBeforeDecoding) {
+  // One side too large, then too many pixels in all, from a 33-byte header.
+  EXPECT_THAT(decode_depth_image(png_header(16385, 1), 1.0, "d.png").message(),
+              HasSubstr("d.png: image is 16385x1, larger than 16384 px per side or 67108864 px in all "
+                        "(ImageLimits::max_side, max_pixels)"));
+  EXPECT_THAT(decode_color_image(png_header(10000, 10000), "c.png").message(), HasSubstr("image is 10000x10000"));
+  ImageLimits small;
+  small.max_side = 4;
+  EXPECT_THAT(decode_color_image(png_header(5, 4), "c.png", small).message(),
+              HasSubstr("image is 5x4, larger than 4 px per side"));
+  small.max_file_bytes = 10;
+  EXPECT_THAT(decode_color_image(png_header(1, 1), "c.png", small).message(),
+              HasSubstr("image file is 33 bytes, more than the limit of 10 (ImageLimits::max_file_bytes)"));
+  // Headers that are not there or are cut short.
+  EXPECT_THAT(decode_color_image("GIF89a......", "x.gif").message(),
+              HasSubstr("x.gif: cannot decode the image (not a PNG, JPEG or TIFF file)"));
+  EXPECT_THAT(decode_color_image("", "empty.png").message(), HasSubstr("not a PNG, JPEG or TIFF file"));
+  EXPECT_THAT(decode_depth_image(png_header(4, 4).substr(0, 20), 1.0, "t.png").message(),
+              HasSubstr("t.png: cannot decode the image (corrupt PNG header)"));
+  EXPECT_THAT(decode_color_image(std::string("\xff\xd8\xff\xd9", 4), "j.jpg").message(),
+              HasSubstr("j.jpg: cannot decode the image (corrupt JPEG header)"));
+  EXPECT_THAT(decode_color_image(std::string("II*\0\x08\0\0\0\0\0", 10), "t.tif").message(),
+              HasSubstr("t.tif: cannot decode the image (corrupt TIFF header)"));
+  // A header that passes and data that does not.
+  EXPECT_THAT(decode_depth_image(png_header(4, 4), 1.0, "d.png").message(),
+              HasSubstr("d.png: cannot decode the image (unsupported or corrupt file)"));
+  EXPECT_THAT(decode_depth_image(png_header(4, 4), 0.0, "d.png").message(),
+              HasSubstr("d.png: depth_scale must be finite and > 0"));
+}
+
+TEST(CoreHardening, InMemoryDecodersMatchTheFileReaders) {
+  test::TempDir dir;
+  DepthImage d(7, 5, 0.f);
+  for (size_t i = 0; i < d.data.size(); ++i) d.data[i] = 0.001f * static_cast<float>(i);
+  ASSERT_TRUE(write_depth_png(dir.file("d.png"), d, 1.0).ok());
+  const std::string bytes = test::read_bytes(dir.file("d.png"));
+  Result<DepthImage> mem = decode_depth_image(bytes, 1.0, "d");
+  Result<DepthImage> file = read_depth_png(dir.file("d.png"), 1.0);
+  ASSERT_TRUE(mem.ok()) << mem.message();
+  ASSERT_TRUE(file.ok()) << file.message();
+  EXPECT_EQ(mem->width, 7);
+  EXPECT_TRUE(mem->data == file->data);
+  EXPECT_THAT(decode_color_image(bytes, "d").ok(), true);  // a 16-bit grey image is a valid colour image
+  ColorImage c(3, 2, Rgb8{10, 20, 30});
+  ASSERT_TRUE(write_color_png(dir.file("c.png"), c).ok());
+  Result<ColorImage> cm = decode_color_image(test::read_bytes(dir.file("c.png")), "c");
+  ASSERT_TRUE(cm.ok()) << cm.message();
+  EXPECT_TRUE(cm->data == c.data);
+  EXPECT_THAT(decode_depth_image(test::read_bytes(dir.file("c.png")), 1.0, "c").message(),
+              HasSubstr("c: depth image must be a 16-bit single-channel PNG, but it is 8-bit 3-channel"));
+}
+
+TEST(CoreHardening, GltfTextureSizeIsBoundedOnTheHeader) {
+  // A 57-byte PNG (signature, IHDR, IEND) that claims 20000 x 20000 RGB: stb_image would allocate 1.2 GB.
+  test::TempDir dir;
+  test::write_bytes(dir.file("big.gltf"),
+                    R"({"asset":{"version":"2.0"},"images":[{"uri":"data:image/png;base64,)"
+                    R"(iVBORw0KGgoAAAANSUhEUgAATiAAAE4gCAIAAABsEtFuAAAAAElFTkSuQmCC"}]})");
+  EXPECT_THAT(load_gltf(dir.file("big.gltf")).message(),
+              HasSubstr("image 0 is 20000x20000, more than the limit of 67108864 pixels "
+                        "(ModelLoadOptions::max_texture_pixels)"));
+  ModelLoadOptions o;
+  o.max_file_bytes = 16;
+  EXPECT_THAT(load_gltf(dir.file("big.gltf"), o).message(), HasSubstr("bytes, more than the limit of 16"));
+}
+
+/// A GLB: header, JSON chunk (padded with spaces), BIN chunk.
+std::string glb(std::string json, const std::string& bin) {
+  json.append((4 - json.size() % 4) % 4, ' ');
+  std::string s;
+  auto u32 = [&s](uint32_t v) { s.append(reinterpret_cast<const char*>(&v), 4); };
+  s += "glTF";
+  u32(2);
+  u32(static_cast<uint32_t>(12 + 8 + json.size() + 8 + bin.size()));
+  u32(static_cast<uint32_t>(json.size()));
+  s += "JSON";
+  s += json;
+  u32(static_cast<uint32_t>(bin.size()));
+  s += std::string("BIN\0", 4);
+  s += bin;
+  return s;
+}
+
+TEST(CoreHardening, GltfImageBufferViewOutsideItsBufferIsAnError) {
+  // fuzz/regressions/fuzz_gltf/image_bufferview_past_buffer.glb: the image's bufferView runs 1944 bytes past its
+  // 64-byte buffer; tinygltf handed those bytes to stb_image (a heap-buffer-overflow under ASan).
+  test::TempDir dir;
+  std::string bin;
+  for (int i = 0; i < 8; ++i) bin += std::string("\x89PNG\r\n\x1a\n", 8);
+  test::write_bytes(dir.file("img.glb"),
+                    glb(R"({"asset":{"version":"2.0"},"buffers":[{"byteLength":64}],)"
+                        R"("bufferViews":[{"buffer":0,"byteOffset":8,"byteLength":2000}],)"
+                        R"("images":[{"bufferView":0,"mimeType":"image/png"}]})",
+                        bin));
+  EXPECT_THAT(load_gltf(dir.file("img.glb")).message(),
+              HasSubstr("img.glb: cannot parse glTF: image 0: bufferView 0 (offset 8, length 2000) is out of bounds "
+                        "of buffer 0 (64 bytes)"));
+  EXPECT_EQ(test::read_bytes(dir.file("img.glb")),
+            test::read_bytes(std::string(HVS_SOURCE_DIR) + "/fuzz/regressions/fuzz_gltf/image_bufferview_past_buffer.glb"));
+}
+
+TEST(CoreHardening, PcdCompressedSizeIsBoundedByWhatLzfCanExpand) {
+  // 100 points of 12 bytes = 1200 bytes claimed uncompressed; 4 compressed LZF bytes can give at most 352.
+  std::string pcd =
+      "VERSION 0.7\nFIELDS x y z\nSIZE 4 4 4\nTYPE F F F\nCOUNT 1 1 1\nWIDTH 100\nHEIGHT 1\nPOINTS 100\n"
+      "DATA binary_compressed\n";
+  const uint32_t csize = 4, usize = 1200;
+  pcd.append(reinterpret_cast<const char*>(&csize), 4).append(reinterpret_cast<const char*>(&usize), 4);
+  pcd += std::string(4, '\0');
+  test::TempDir dir;
+  test::write_bytes(dir.file("c.pcd"), pcd);
+  EXPECT_THAT(load_pcd(dir.file("c.pcd")).message(),
+              HasSubstr("c.pcd: binary_compressed data says 1200 uncompressed bytes, more than 4 compressed LZF bytes "
+                        "can hold"));
+}
+
+}  // namespace
+}  // namespace hvs
