@@ -148,8 +148,13 @@ Result<std::map<int, BopCameraEntry>> read_scene_camera(const std::string& path)
       }
       if (e.contains("width") && e.contains("height") && e["width"].is_number_integer() &&
           e["height"].is_number_integer()) {
-        c.camera.width = e["width"].get<int>();
-        c.camera.height = e["height"].get<int>();
+        // As 64-bit first: get<int>() would wrap 4294967936 to 640.
+        const int64_t w = e["width"].get<int64_t>(), h = e["height"].get<int64_t>();
+        if (w <= 0 || h <= 0 || w > Camera::kMaxSide || h > Camera::kMaxSide)
+          return Error{what + ": \"width\" and \"height\" must be in 1.." + std::to_string(Camera::kMaxSide) +
+                       " (Camera::kMaxSide), got " + std::to_string(w) + "x" + std::to_string(h)};
+        c.camera.width = static_cast<int>(w);
+        c.camera.height = static_cast<int>(h);
       }
       out[*id] = c;
     }
@@ -173,12 +178,13 @@ Result<std::map<int, std::vector<BopGtEntry>>> read_scene_gt(const std::string& 
       for (size_t i = 0; i < list.size(); ++i) {
         const std::string what = path + ": image " + key + " instance " + std::to_string(i);
         const json& e = list[i];
+        // As 64-bit first: get<int>() would wrap 4294967301 to 5.
         if (!e.is_object() || !e.contains("obj_id") || !e.at("obj_id").is_number_integer() ||
-            e.at("obj_id").get<int>() < 0)
-          return Error{what + ": \"obj_id\" is missing or not a non-negative integer"};
+            e.at("obj_id").get<int64_t>() < 0 || e.at("obj_id").get<int64_t>() > 999999999)
+          return Error{what + ": \"obj_id\" is missing or not an integer in 0..999999999"};
         Result<Pose> p = pose_from(e, "cam_R_m2c", "cam_t_m2c", what);
         if (!p) return p.error();
-        v.push_back({e.at("obj_id").get<int>(), *p});
+        v.push_back({static_cast<int>(e.at("obj_id").get<int64_t>()), *p});
       }
     }
   } catch (const std::exception& ex) {

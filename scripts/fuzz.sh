@@ -25,7 +25,8 @@ rm -rf "$BUILD_DIR/seeds"
 if [ -d "$DATA" ]; then python3 fuzz/make_seeds.py "$DATA" "$BUILD_DIR/seeds"; else echo "fuzz: no shared data at $DATA; hand-made seeds only" >&2; fi
 
 declare -A DICT=([fuzz_gltf]=gltf [fuzz_ply]=ply [fuzz_pcd]=pcd [fuzz_bop_json]=bop_json [fuzz_bop_csv]=bop_csv [fuzz_png]=png)
-COMMON=(-rss_limit_mb=2048 -timeout=10 -print_final_stats=1)
+# -close_fd_mask=2: the decoders' own chatter on stderr (libpng) is dropped; sanitizer reports still reach the log.
+COMMON=(-rss_limit_mb=2048 -timeout=10 -print_final_stats=1 -close_fd_mask=2)
 # UBSan findings abort (the targets are built with -fno-sanitize-recover=undefined); print a stack for them.
 export UBSAN_OPTIONS=${UBSAN_OPTIONS:-print_stacktrace=1:halt_on_error=1}
 export ASAN_OPTIONS=${ASAN_OPTIONS:-detect_leaks=1:allocator_may_return_null=1}

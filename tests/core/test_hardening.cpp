@@ -72,7 +72,7 @@ TEST(CoreHardening, InMemoryDecodersMatchTheFileReaders) {
   ASSERT_TRUE(file.ok()) << file.message();
   EXPECT_EQ(mem->width, 7);
   EXPECT_TRUE(mem->data == file->data);
-  EXPECT_THAT(decode_color_image(bytes, "d").ok(), true);  // a 16-bit grey image is a valid colour image
+  EXPECT_TRUE(decode_color_image(bytes, "d").ok());  // a 16-bit grey image is a valid colour image
   ColorImage c(3, 2, Rgb8{10, 20, 30});
   ASSERT_TRUE(write_color_png(dir.file("c.png"), c).ok());
   Result<ColorImage> cm = decode_color_image(test::read_bytes(dir.file("c.png")), "c");
@@ -144,6 +144,28 @@ TEST(CoreHardening, PcdCompressedSizeIsBoundedByWhatLzfCanExpand) {
   EXPECT_THAT(load_pcd(dir.file("c.pcd")).message(),
               HasSubstr("c.pcd: binary_compressed data says 1200 uncompressed bytes, more than 4 compressed LZF bytes "
                         "can hold"));
+}
+
+TEST(CoreHardening, BopJsonIntegersOutsideTheirRangeAreErrorsNotWrapped) {
+  test::TempDir dir;
+  const std::string K = R"("cam_K": [500, 0, 320, 0, 500, 240, 0, 0, 1])";
+  test::write_bytes(dir.file("cam.json"), "{\"3\": {" + K + R"(, "width": 4294967936, "height": 480}})");
+  EXPECT_THAT(read_scene_camera(dir.file("cam.json")).message(),
+              HasSubstr("cam.json: image 3: \"width\" and \"height\" must be in 1..16384 (Camera::kMaxSide), got "
+                        "4294967936x480"));
+  test::write_bytes(dir.file("cam.json"), "{\"3\": {" + K + R"(, "width": 640, "height": 0}})");
+  EXPECT_THAT(read_scene_camera(dir.file("cam.json")).message(), HasSubstr("got 640x0"));
+  test::write_bytes(dir.file("cam.json"), "{\"3\": {" + K + R"(, "width": 640, "height": 480}})");
+  Result<std::map<int, BopCameraEntry>> ok = read_scene_camera(dir.file("cam.json"));
+  ASSERT_TRUE(ok.ok()) << ok.message();
+  EXPECT_EQ(ok->at(3).camera.width, 640);
+
+  const std::string pose = R"("cam_R_m2c": [1, 0, 0, 0, 1, 0, 0, 0, 1], "cam_t_m2c": [0, 0, 500])";
+  test::write_bytes(dir.file("gt.json"), "{\"3\": [{" + pose + R"(, "obj_id": 4294967301}]})");
+  EXPECT_THAT(read_scene_gt(dir.file("gt.json")).message(),
+              HasSubstr("gt.json: image 3 instance 0: \"obj_id\" is missing or not an integer in 0..999999999"));
+  test::write_bytes(dir.file("gt.json"), "{\"3\": [{" + pose + R"(, "obj_id": -2}]})");
+  EXPECT_THAT(read_scene_gt(dir.file("gt.json")).message(), HasSubstr("not an integer in 0..999999999"));
 }
 
 }  // namespace
