@@ -127,6 +127,11 @@ Result<PlyHeader> parse_header(std::string_view bytes, const std::string& path) 
       uint64_t count = 0;
       if (tok.size() != 3 || std::from_chars(tok[2].data(), tok[2].data() + tok[2].size(), count).ec != std::errc())
         return fail(where + "expected 'element <name> <count>' with a non-negative count");
+      // A second vertex (or face) element would be read with the first one's property layout (found by fuzz_ply:
+      // a heap-buffer-overflow in read_vertices).
+      if (tok[1] == "vertex" || tok[1] == "face")
+        for (const PlyElement& e : h.elements)
+          if (e.name == tok[1]) return fail(where + "element '" + std::string(tok[1]) + "' is declared twice");
       h.elements.push_back({std::string(tok[1]), count, {}});
     } else if (tok[0] == "property") {
       if (h.elements.empty()) return fail(where + "property before any element");

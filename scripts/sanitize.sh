@@ -11,7 +11,12 @@ bash scripts/setup.sh
 BUILD_DIR=${ASAN_BUILD_DIR:-build-asan}
 locked() { if [ -n "${HVS_LOCK:-}" ]; then flock "$HVS_LOCK" "$@"; else "$@"; fi; }
 
-SAN="-fsanitize=address,undefined -fno-sanitize-recover=undefined -fno-omit-frame-pointer"
+# EIGEN_MALLOC_ALREADY_ALIGNED=1: under __SANITIZE_ADDRESS__ Eigen switches to its own aligned malloc (a pointer
+# stored before the block), while libpcl, built without ASan, uses plain malloc; a PCL point vector allocated on
+# one side and freed on the other then reads "out of bounds" (a false heap-buffer-overflow in
+# handmade_aligned_free). glibc and ASan both return 16-byte aligned blocks, which is all Eigen needs here
+# (EIGEN_MAX_ALIGN_BYTES 16, no AVX), and UBSan's alignment check would report it otherwise.
+SAN="-fsanitize=address,undefined -fno-sanitize-recover=undefined -fno-omit-frame-pointer -DEIGEN_MALLOC_ALREADY_ALIGNED=1"
 # The options apply to the build too: gtest_discover_tests runs every test binary while building.
 SUPP="$PWD/scripts/sanitizers"
 export ASAN_OPTIONS="detect_leaks=1:halt_on_error=1:detect_stack_use_after_return=0:strict_init_order=1"
@@ -23,5 +28,11 @@ locked cmake -S . -B "$BUILD_DIR" -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo -DH
   -DCMAKE_EXE_LINKER_FLAGS="-fsanitize=address,undefined" -DCMAKE_SHARED_LINKER_FLAGS="-fsanitize=address,undefined" >/dev/null
 locked cmake --build "$BUILD_DIR" -j"$(nproc)"
 cd "$BUILD_DIR"
+# lavapipe keeps 112 bytes (two callocs) reachable only from its own globals; the Vulkan loader dlclose()s it at
+# vkDestroyInstance, so LeakSanitizer sees them as leaked from an "<unknown module>" that no suppression can name.
+# Preloading the driver keeps it mapped (the memory stays reachable: no report, nothing suppressed). The ASan
+# runtime must come first in the preload list.
+LVP=$(ls /usr/lib/*/libvulkan_lvp.so 2>/dev/null | head -1 || true)
+if [ -n "$LVP" ]; then export LD_PRELOAD="$(gcc -print-file-name=libasan.so):$LVP"; fi
 # shellcheck disable=SC2086
 locked ctest --output-on-failure -j"$(nproc)" --timeout 1800 ${CTEST_ARGS:-}

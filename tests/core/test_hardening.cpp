@@ -83,13 +83,14 @@ TEST(CoreHardening, InMemoryDecodersMatchTheFileReaders) {
 }
 
 TEST(CoreHardening, GltfTextureSizeIsBoundedOnTheHeader) {
-  // A 57-byte PNG (signature, IHDR, IEND) that claims 20000 x 20000 RGB: stb_image would allocate 1.2 GB.
+  // A 57-byte PNG (signature, IHDR, IEND) that claims 9000 x 9000 RGB: stb_image would allocate 243 MB (it
+  // refuses only images of more than 2^30 bytes itself).
   test::TempDir dir;
   test::write_bytes(dir.file("big.gltf"),
                     R"({"asset":{"version":"2.0"},"images":[{"uri":"data:image/png;base64,)"
-                    R"(iVBORw0KGgoAAAANSUhEUgAATiAAAE4gCAIAAABsEtFuAAAAAElFTkSuQmCC"}]})");
+                    R"(iVBORw0KGgoAAAANSUhEUgAAIygAACMoCAIAAADit+XtAAAAAElFTkSuQmCC"}]})");
   EXPECT_THAT(load_gltf(dir.file("big.gltf")).message(),
-              HasSubstr("image 0 is 20000x20000, more than the limit of 67108864 pixels "
+              HasSubstr("image 0 is 9000x9000, more than the limit of 67108864 pixels "
                         "(ModelLoadOptions::max_texture_pixels)"));
   ModelLoadOptions o;
   o.max_file_bytes = 16;
@@ -129,6 +130,19 @@ TEST(CoreHardening, GltfImageBufferViewOutsideItsBufferIsAnError) {
                         "of buffer 0 (64 bytes)"));
   EXPECT_EQ(test::read_bytes(dir.file("img.glb")),
             test::read_bytes(std::string(HVS_SOURCE_DIR) + "/fuzz/regressions/fuzz_gltf/image_bufferview_past_buffer.glb"));
+}
+
+TEST(CoreHardening, PlyVertexOrFaceElementDeclaredTwiceIsAnError) {
+  // fuzz/regressions/fuzz_ply/duplicate_vertex_element.ply: the first vertex element was read with the second
+  // one's property layout (a heap-buffer-overflow).
+  const std::string reg = std::string(HVS_SOURCE_DIR) + "/fuzz/regressions/fuzz_ply/duplicate_vertex_element.ply";
+  EXPECT_EQ(load_ply(reg).message(), reg + ": header line 9: element 'vertex' is declared twice");
+  test::TempDir dir;
+  test::write_bytes(dir.file("f.ply"),
+                    "ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\nproperty float z\n"
+                    "element face 1\nproperty list uchar int vertex_indices\nelement face 1\n"
+                    "property list uchar int vertex_indices\nend_header\n0 0 0\n1 0 0\n0 1 0\n3 0 1 2\n3 0 1 2\n");
+  EXPECT_THAT(load_ply(dir.file("f.ply")).message(), HasSubstr("header line 9: element 'face' is declared twice"));
 }
 
 TEST(CoreHardening, PcdCompressedSizeIsBoundedByWhatLzfCanExpand) {
