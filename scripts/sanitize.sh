@@ -4,7 +4,8 @@
 # or UBSan report fails the test that triggers it, and so this script. Suppressions (only for third-party code
 # we do not build: the Vulkan loader, lavapipe/Mesa/LLVM, the validation layer) are in scripts/sanitizers/.
 # Environment: HVS_LOCK=/tmp/hvs-build.lock takes that lock around the build and the test run;
-# ASAN_BUILD_DIR (default build-asan); CTEST_ARGS adds ctest arguments (e.g. "-R core").
+# ASAN_BUILD_DIR (default build-asan); while working on one part, ASAN_TARGETS builds only those targets and
+# CTEST_ARGS adds ctest arguments (e.g. ASAN_TARGETS="test_core_ply" CTEST_ARGS="-R CorePly"); CI sets neither.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 bash scripts/setup.sh
@@ -26,13 +27,18 @@ export UBSAN_OPTIONS="suppressions=$SUPP/ubsan.supp:print_stacktrace=1:halt_on_e
 locked cmake -S . -B "$BUILD_DIR" -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo -DHVS_BUILD_BENCH=OFF \
   -DCMAKE_C_FLAGS="$SAN" -DCMAKE_CXX_FLAGS="$SAN" \
   -DCMAKE_EXE_LINKER_FLAGS="-fsanitize=address,undefined" -DCMAKE_SHARED_LINKER_FLAGS="-fsanitize=address,undefined" >/dev/null
-locked cmake --build "$BUILD_DIR" -j"$(nproc)"
+# shellcheck disable=SC2086
+locked cmake --build "$BUILD_DIR" -j"$(nproc)" ${ASAN_TARGETS:+--target $ASAN_TARGETS}
 cd "$BUILD_DIR"
 # lavapipe keeps 112 bytes (two callocs) reachable only from its own globals; the Vulkan loader dlclose()s it at
 # vkDestroyInstance, so LeakSanitizer sees them as leaked from an "<unknown module>" that no suppression can name.
-# Preloading the driver keeps it mapped (the memory stays reachable: no report, nothing suppressed). The ASan
-# runtime must come first in the preload list.
+# Preloading the driver keeps it mapped (the memory stays reachable: no report, nothing suppressed). Only the
+# driver is preloaded, not the ASan runtime, so ctest, sh and other uninstrumented processes run as usual;
+# verify_asan_link_order=0 lets the instrumented ones start with the driver ahead of libasan.
 LVP=$(ls /usr/lib/*/libvulkan_lvp.so 2>/dev/null | head -1 || true)
-if [ -n "$LVP" ]; then export LD_PRELOAD="$(gcc -print-file-name=libasan.so):$LVP"; fi
+if [ -n "$LVP" ]; then
+  export LD_PRELOAD="$LVP"
+  export ASAN_OPTIONS="$ASAN_OPTIONS:verify_asan_link_order=0"
+fi
 # shellcheck disable=SC2086
 locked ctest --output-on-failure -j"$(nproc)" --timeout 1800 ${CTEST_ARGS:-}
