@@ -197,9 +197,10 @@ Result<SceneProblem> make_scene_problem(SceneCells cells, const std::vector<Hypo
   return pb;
 }
 
-SceneTerms evaluate_scene(const SceneProblem& pb, const std::vector<uint8_t>& in) {
-  SceneTerms t;
-  for (const Cell& c : pb.cells.cells) detail::add_cell_terms(pb, c, in, t);
+namespace {
+
+/// The subset-level parts shared by both evaluations: consistency, the floating term, grid -> frame pixels.
+void finish_terms(const SceneProblem& pb, const std::vector<uint8_t>& in, SceneTerms& t) {
   for (const Collision& c : pb.collisions)
     if (in[c.a] && in[c.b]) t.consistent = false;
   for (int h = 0; h < pb.hypotheses; ++h) {
@@ -211,6 +212,14 @@ SceneTerms evaluate_scene(const SceneProblem& pb, const std::vector<uint8_t>& in
   t.conflict *= pb.pixel_area;
   t.clutter *= pb.pixel_area;
   t.duplicity *= pb.pixel_area;
+}
+
+}  // namespace
+
+SceneTerms evaluate_scene(const SceneProblem& pb, const std::vector<uint8_t>& in) {
+  SceneTerms t;
+  for (const Cell& c : pb.cells.cells) detail::add_cell_terms(pb, c, in, t);
+  finish_terms(pb, in, t);
   return t;
 }
 
@@ -254,16 +263,7 @@ SceneTerms compose_reference(const ObservedFrame& obs, const std::vector<TileRen
       if (best.state == PixelState::Inlier)
         t.explained += pb.cells.photometric[best.hyp] ? best.hue / 128.0 + best.gray / 255.0 : 1.0;
     }
-  for (const Collision& c : pb.collisions)
-    if (in[c.a] && in[c.b]) t.consistent = false;
-  for (int h : members) {
-    if (!pb.candidate[h]) t.consistent = false;
-    t.floating += detail::floating_term(pb, h, in);
-  }
-  t.explained *= pb.pixel_area;
-  t.conflict *= pb.pixel_area;
-  t.clutter *= pb.pixel_area;
-  t.duplicity *= pb.pixel_area;
+  finish_terms(pb, in, t);
   return t;
 }
 

@@ -80,4 +80,19 @@ struct Scene {
   }
 };
 
+/// The scene's ground-truth poses (first, in GT order) mixed with decoys of each: a copy 1 cm along the viewing
+/// ray, a copy turned by 15 degrees about the camera's optical axis, and the next object's model at its pose.
+inline std::vector<Hypothesis> ground_truth_with_decoys(const Scene& scene) {
+  std::vector<Hypothesis> hyps;
+  for (const BopGtEntry& g : scene.gt) hyps.push_back({g.obj_id, g.T_cam_model, 1});
+  for (size_t i = 0; i < scene.gt.size(); ++i) {
+    const BopGtEntry& g = scene.gt[i];
+    const Eigen::Vector3d c = scene.lib.find(g.obj_id)->obb.center;
+    hyps.push_back({g.obj_id, along_ray(g.T_cam_model, c, 0.01), 1});
+    hyps.push_back({g.obj_id, turned(g.T_cam_model, c, Eigen::Vector3d::UnitZ(), 15), 1});
+    hyps.push_back({scene.gt[(i + 1) % scene.gt.size()].obj_id, g.T_cam_model, 1});
+  }
+  return hyps;
+}
+
 }  // namespace hvs::test

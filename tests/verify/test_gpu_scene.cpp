@@ -21,17 +21,11 @@ class GpuSceneTest : public test::VulkanTest {
   static void TearDownTestSuite() { delete scene_; }
   void release() override { scorer_.reset(); }
 
+  /// Ground truth and decoys (tests/support/bop_scene.hpp), plus a copy of each object 20 cm in front of
+  /// everything and one out of view.
   static std::vector<Hypothesis> hypotheses() {
-    std::vector<Hypothesis> hyps;
-    for (const BopGtEntry& g : scene_->gt) hyps.push_back({g.obj_id, g.T_cam_model, 1});
-    for (size_t i = 0; i < scene_->gt.size(); ++i) {
-      const BopGtEntry& g = scene_->gt[i];
-      const Eigen::Vector3d c = scene_->lib.find(g.obj_id)->obb.center;
-      hyps.push_back({g.obj_id, test::along_ray(g.T_cam_model, c, 0.01), 1});
-      hyps.push_back({g.obj_id, test::turned(g.T_cam_model, c, Eigen::Vector3d::UnitZ(), 15), 1});
-      hyps.push_back({scene_->gt[(i + 1) % scene_->gt.size()].obj_id, g.T_cam_model, 1});
-      hyps.push_back({g.obj_id, test::shifted(g.T_cam_model, {0.0, 0.0, -0.2}), 1});  // in front of everything
-    }
+    std::vector<Hypothesis> hyps = test::ground_truth_with_decoys(*scene_);
+    for (const BopGtEntry& g : scene_->gt) hyps.push_back({g.obj_id, test::shifted(g.T_cam_model, {0.0, 0.0, -0.2}), 1});
     hyps.push_back({1, test::shifted(scene_->gt[0].T_cam_model, {5.0, 0.0, 0.0}), 1});  // out of view
     return hyps;
   }

@@ -252,20 +252,8 @@ class YcbvScene : public ::testing::Test {
   static void TearDownTestSuite() { delete scene_; }
   static test::Scene* scene_;
 
-  /// The four ground-truth poses (indices 0..3) mixed with decoys of each: a copy 1 cm along the viewing ray,
-  /// a copy turned by 15 degrees about the camera's optical axis, and the next object's model placed at its pose.
-  static std::vector<Hypothesis> hypotheses() {
-    std::vector<Hypothesis> hyps;
-    for (const BopGtEntry& g : scene_->gt) hyps.push_back({g.obj_id, g.T_cam_model, 1});
-    for (size_t i = 0; i < scene_->gt.size(); ++i) {
-      const BopGtEntry& g = scene_->gt[i];
-      const Eigen::Vector3d c = scene_->lib.find(g.obj_id)->obb.center;
-      hyps.push_back({g.obj_id, test::along_ray(g.T_cam_model, c, 0.01), 1});
-      hyps.push_back({g.obj_id, test::turned(g.T_cam_model, c, Eigen::Vector3d::UnitZ(), 15), 1});
-      hyps.push_back({scene_->gt[(i + 1) % scene_->gt.size()].obj_id, g.T_cam_model, 1});
-    }
-    return hyps;
-  }
+  /// The four ground-truth poses (indices 0..3) mixed with decoys of each (tests/support/bop_scene.hpp).
+  static std::vector<Hypothesis> hypotheses() { return test::ground_truth_with_decoys(*scene_); }
 };
 test::Scene* YcbvScene::scene_ = nullptr;
 
