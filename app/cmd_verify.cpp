@@ -85,25 +85,6 @@ void print_image(const ImageRecord& im, const std::vector<HypothesisResult>& res
   std::fflush(stdout);
 }
 
-/// --support: none, estimate, or "nx,ny,nz,d".
-Status parse_support(const std::string& s, SceneParams& p) {
-  if (s == "none") return {};
-  if (s == "estimate") {
-    p.estimate_support = true;
-    return {};
-  }
-  double v[4];
-  char tail = 0;
-  if (std::sscanf(s.c_str(), "%lf,%lf,%lf,%lf%c", &v[0], &v[1], &v[2], &v[3], &tail) != 4)
-    return Error{"--support: expected none, estimate or nx,ny,nz,d (got '" + s + "')"};
-  Eigen::Vector3d n(v[0], v[1], v[2]);
-  if (!n.allFinite() || n.norm() < 1e-9 || !std::isfinite(v[3]))
-    return Error{"--support: the plane normal must be finite and non-zero (got '" + s + "')"};
-  const double len = n.norm();
-  p.support = SupportPlane{n / len, v[3] / len};
-  return {};
-}
-
 }  // namespace
 
 int run_verify(const VerifyCommandArgs& args) {
@@ -200,7 +181,8 @@ int run_verify(const VerifyCommandArgs& args) {
     search_params.method = *m;
     if (*m == SearchMethod::Greedy || *m == SearchMethod::Genetic) search_params.fallback = *m;
     scene_params.clutter_weight = args.clutter_weight;
-    if (Status st = parse_support(args.support, scene_params); !st) return problem({"", 0, -1, -1, st.message()}), finish(0);
+    if (Status st = parse_support(args.support, scene_params); !st)
+      return problem({"", 0, -1, -1, "--support: " + st.message()}), finish(0);
   }
   report.scene_params = scene_params;
   report.search_params = search_params;
@@ -292,11 +274,7 @@ int run_verify(const VerifyCommandArgs& args) {
       BopResultRow row;
       row.scene_id = im.scene_id, row.im_id = im.im_id, row.time = im.time_s, row.line = line_of[r.index];
       row.hypothesis = r.hypothesis;
-      row.hypothesis.prior_score = r.verdict.score;
-      if (scene_search) {  // the share of its measured pixels that it alone explains in the best scene
-        const double measured = static_cast<double>(r.evidence.measured_px()) * params.pixel_stride * params.pixel_stride;
-        row.hypothesis.prior_score = measured > 0 ? std::clamp(r.marginal / measured, 0.0, 1.0) : 0.0;
-      }
+      row.hypothesis.prior_score = bop_result_score(r, scene_search, params.pixel_stride);
       accepted_rows.push_back(row);
     }
     if (!args.export_glb.empty()) {

@@ -2,6 +2,7 @@
 #include <CLI/CLI.hpp>
 
 #include "app/commands.hpp"
+#include "server/commands.hpp"
 
 int main(int argc, char** argv) {
   CLI::App app{"hvs - rendering-centric hypothesis verification for 3D object recognition"};
@@ -83,6 +84,62 @@ int main(int argc, char** argv) {
 
   auto* d = app.add_subcommand("devices", "list the Vulkan devices and the one hvs selects");
 
+  hvs::server::ServeCommandArgs serve;
+  auto* sv = app.add_subcommand("serve", "the verification service (gRPC): Verify, VerifyStream, ScorePose, "
+                                          "ScanStream, UploadModel, ListModels; health, reflection, metrics");
+  sv->add_option("--listen", serve.listen, "host:port to serve gRPC on (port 0: any free port)");
+  sv->add_option("--models", serve.models, "folder of obj_XXXXXX.{ply,glb,gltf} models (uploads are stored here)")
+      ->required();
+  sv->add_option("--token-file", serve.token_file, "file whose first line is the bearer token every call needs");
+  sv->add_option("--tls-cert", serve.tls_cert, "PEM certificate chain: serve TLS");
+  sv->add_option("--tls-key", serve.tls_key, "PEM private key of --tls-cert");
+  sv->add_option("--tls-client-ca", serve.tls_client_ca, "PEM CA: require client certificates it signed (mTLS)");
+  sv->add_option("--metrics", serve.metrics, "host:port for Prometheus metrics at /metrics (off by default)");
+  sv->add_option("--access-log", serve.access_log, "JSON-lines access log: - (stderr, default), a file, or ''");
+  sv->add_option("--port-file", serve.port_file, "write the bound gRPC port to this file once serving");
+  sv->add_option("--backend", serve.backend, "gpu (Vulkan) or cpu (reference)")->check(CLI::IsMember({"gpu", "cpu"}));
+  sv->add_option("--device", serve.device, "Vulkan device name (substring); default $HVS_VK_DEVICE or the best");
+  sv->add_option("--queue", serve.queue, "requests that may wait for the device; beyond: RESOURCE_EXHAUSTED")
+      ->check(CLI::Range(1, 100000));
+  sv->add_option("--batch-wait-ms", serve.batch_wait_ms,
+                 "how long a ScorePose/independent Verify waits for others on the same frame to share its batch")
+      ->check(CLI::Range(0.0, 1000.0));
+  sv->add_option("--max-hypotheses", serve.max_hypotheses, "hypotheses per request");
+  sv->add_option("--max-pixels", serve.max_pixels, "pixels per frame");
+  sv->add_option("--max-message-mb", serve.max_message_mb, "largest request message [MiB]")->check(CLI::Range(1, 2000));
+  sv->add_option("--max-connection-age-s", serve.max_connection_age_s,
+                 "close connections after this long so clients rebalance over servers (0 = never)");
+  sv->add_option("--drain-timeout-s", serve.drain_timeout_s, "SIGTERM: how long in-flight calls may take to finish");
+
+  hvs::server::ClientCommandArgs client;
+  auto* cl = app.add_subcommand("client", "call a running `hvs serve`: verify, stream, score, upload, models");
+  cl->add_option("action", client.action, "verify | stream | score | upload | models")
+      ->required()
+      ->check(CLI::IsMember({"verify", "stream", "score", "upload", "models"}));
+  cl->add_option("--server", client.server,
+                 "gRPC target: host:port, ipv4:h1:p1,h2:p2 (round_robin over them) or dns:///name:port")
+      ->required();
+  cl->add_option("--token-file", client.token_file, "file whose first line is the bearer token");
+  cl->add_option("--tls-ca", client.tls_ca, "PEM CA: connect with TLS and trust certificates it signed");
+  cl->add_option("--tls-server-name", client.tls_server_name, "name expected in the server certificate");
+  cl->add_option("--dataset", client.dataset, "BOP dataset root (verify, stream, score)");
+  cl->add_option("--hypotheses", client.hypotheses, "BOP results CSV (verify, stream, score)");
+  cl->add_option("--out", client.out, "verify: results CSV of the accepted hypotheses (as `hvs verify --out`)");
+  cl->add_option("--report", client.report, "verify: the responses as JSON");
+  cl->add_option("--scene", client.scene, "only this scene_id")->check(CLI::NonNegativeNumber);
+  cl->add_option("--im-id", client.im_id, "only this im_id")->check(CLI::NonNegativeNumber);
+  cl->add_option("--search", client.search, "scene search: exhaustive, greedy, ga or none")
+      ->check(CLI::IsMember({"none", "exhaustive", "greedy", "ga"}));
+  cl->add_option("--support", client.support, "support plane: none, estimate or nx,ny,nz,d");
+  cl->add_option("--clutter-weight", client.clutter_weight, "SceneParams clutter weight");
+  cl->add_option("--pixel-stride", client.pixel_stride, "score every n-th pixel")->check(CLI::Range(1, 8));
+  cl->add_option("--deadline-s", client.deadline_s, "deadline of each call [s]");
+  cl->add_option("--repeat", client.repeat, "stream: send the images this many times")->check(CLI::Range(1, 100000));
+  cl->add_option("--fps", client.fps, "stream: frames per second (0 = as fast as possible)");
+  cl->add_option("--model", client.model_file, "upload: the model file (.ply in mm as BOP, or .glb)");
+  cl->add_option("--class-id", client.class_id, "upload: the model id (default: the file stem, obj_XXXXXX)");
+  cl->add_flag("--depth-png", client.depth_png, "send depth as 16-bit PNG (0.1 mm units) instead of raw float");
+
   CLI11_PARSE(app, argc, argv);
   render.progress = verify.progress = recognize.progress = !no_progress;
   if (r->parsed()) return hvs::app::run_render(render);
@@ -90,5 +147,7 @@ int main(int argc, char** argv) {
   if (g->parsed()) return hvs::app::run_recognize(recognize);
   if (s->parsed()) return hvs::app::run_synth(synth);
   if (d->parsed()) return hvs::app::run_devices();
+  if (sv->parsed()) return hvs::server::run_serve(serve);
+  if (cl->parsed()) return hvs::server::run_client(client);
   return 2;
 }

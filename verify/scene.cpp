@@ -1,6 +1,7 @@
 #include "verify/scene.hpp"
 
 #include <algorithm>
+#include <cstdio>
 #include <map>
 #include <cmath>
 #include <numeric>
@@ -312,6 +313,24 @@ std::optional<SupportPlane> estimate_support_plane(const ObservedFrame& obs, dou
   plane.normal = nrm;
   plane.offset = d;
   return plane;
+}
+
+Status parse_support(const std::string& s, SceneParams& p) {
+  if (s == "none" || s.empty()) return {};
+  if (s == "estimate") {
+    p.estimate_support = true;
+    return {};
+  }
+  double v[4];
+  char tail = 0;
+  if (std::sscanf(s.c_str(), "%lf,%lf,%lf,%lf%c", &v[0], &v[1], &v[2], &v[3], &tail) != 4)
+    return Error{"expected none, estimate or nx,ny,nz,d (got '" + s + "')"};
+  Eigen::Vector3d n(v[0], v[1], v[2]);
+  if (!n.allFinite() || n.norm() < 1e-9 || !std::isfinite(v[3]))
+    return Error{"the plane normal must be finite and non-zero (got '" + s + "')"};
+  const double len = n.norm();
+  p.support = SupportPlane{n / len, v[3] / len};
+  return {};
 }
 
 }  // namespace hvs

@@ -125,4 +125,9 @@ std::optional<SupportPlane> estimate_support_plane(const ObservedFrame& observed
                                                    double min_fraction = 0.2, int iterations = 300,
                                                    uint64_t seed = 1);
 
+/// The support plane option of `hvs verify --support` and of the service: "none" (nothing), "estimate"
+/// (estimate_support = true), or "nx,ny,nz,d" in the camera frame [m], normal up (normalised here).
+/// Errors say what was expected and what came.
+Status parse_support(const std::string& spec, SceneParams& params);
+
 }  // namespace hvs

@@ -1,6 +1,7 @@
 #pragma once
 // Verification of object hypotheses against one frame: render every hypothesis into its tile, measure the
 // evidence (GPU compute or CPU reference), judge each one.
+#include <algorithm>
 #include <memory>
 #include <vector>
 
@@ -61,6 +62,14 @@ struct SceneVerification {
 Result<SceneVerification> verify_scene(EvidenceBackend& backend, const RenderModelLibrary& models, const Frame& frame,
                                        const std::vector<Hypothesis>& hyps, const VerifyParams& params,
                                        const SceneParams& scene, const SearchParams& search);
+
+/// The score written for an accepted hypothesis to a BOP results CSV: the verdict's score; with a scene search
+/// the share of its measured pixels that it alone explains in the best scene (marginal / measured, in [0, 1]).
+inline double bop_result_score(const HypothesisResult& r, bool scene_search, int pixel_stride) {
+  if (!scene_search) return r.verdict.score;
+  const double measured = static_cast<double>(r.evidence.measured_px()) * pixel_stride * pixel_stride;
+  return measured > 0 ? std::clamp(r.marginal / measured, 0.0, 1.0) : 0.0;
+}
 
 namespace detail {
 /// Verdicts on each hypothesis's own evidence, in request order (sites reported in frame pixels).

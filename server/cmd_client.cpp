@@ -1,0 +1,375 @@
+// `hvs client verify|stream|score|upload|models`: the service from the command line, with the file arguments
+// of the batch commands (`hvs client verify` writes the results CSV that `hvs verify` writes).
+#include <google/protobuf/util/json_util.h>
+
+#include <atomic>
+#include <chrono>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <map>
+#include <set>
+#include <sstream>
+#include <thread>
+
+#include "core/bop.hpp"
+#include "server/client.hpp"
+#include "server/commands.hpp"
+#include "server/convert.hpp"
+#include "server/model_store.hpp"
+
+namespace fs = std::filesystem;
+
+namespace hvs::server {
+namespace {
+
+using Clock = std::chrono::steady_clock;
+
+Result<std::string> read_file(const std::string& path, const char* what) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) return Error{std::string(what) + " " + path + ": cannot be read"};
+  std::ostringstream ss;
+  ss << in.rdbuf();
+  return ss.str();
+}
+
+Result<ChannelOptions> channel_options(const ClientCommandArgs& a) {
+  ChannelOptions o;
+  o.target = a.server;
+  if (!a.token_file.empty()) {
+    auto t = read_file(a.token_file, "--token-file");
+    if (!t) return t.error();
+    std::string s = t->substr(0, t->find('\n'));
+    while (!s.empty() && (s.back() == '\r' || s.back() == ' ')) s.pop_back();
+    if (s.empty()) return Error{"--token-file " + a.token_file + ": the first line (the token) is empty"};
+    o.token = s;
+  }
+  if (!a.tls_ca.empty()) {
+    auto ca = read_file(a.tls_ca, "--tls-ca");
+    if (!ca) return ca.error();
+    o.tls_ca_pem = *ca;
+  }
+  o.tls_server_name = a.tls_server_name;
+  return o;
+}
+
+std::string status_text(const grpc::Status& s) {
+  static const char* names[] = {"OK", "CANCELLED", "UNKNOWN", "INVALID_ARGUMENT", "DEADLINE_EXCEEDED", "NOT_FOUND",
+                                "ALREADY_EXISTS", "PERMISSION_DENIED", "RESOURCE_EXHAUSTED", "FAILED_PRECONDITION",
+                                "ABORTED", "OUT_OF_RANGE", "UNIMPLEMENTED", "INTERNAL", "UNAVAILABLE", "DATA_LOSS",
+                                "UNAUTHENTICATED"};
+  const int c = s.error_code();
+  return std::string(c >= 0 && c <= 16 ? names[c] : "UNKNOWN") + ": " + s.error_message();
+}
+
+/// The images of a hypotheses file, as `hvs verify` groups them.
+struct ImageJob {
+  int scene_id = 0, im_id = 0;
+  std::vector<BopResultRow> rows;
+};
+
+/// The obj_ids the server has (ListModels), so rows of other models are skipped as `hvs verify` skips them.
+Result<std::set<int>> server_models(v1::HypothesisVerifier::Stub& stub, const ChannelOptions& co) {
+  grpc::ClientContext ctx;
+  prepare_context(ctx, co, 30, "models");
+  v1::ListModelsResponse res;
+  grpc::Status st = stub.ListModels(&ctx, {}, &res);
+  if (!st.ok()) return Error{"ListModels: " + status_text(st)};
+  std::set<int> ids;
+  for (const v1::ModelInfo& m : res.models())
+    if (auto id = model_id_of(m.class_id(), "class_id")) ids.insert(*id);
+  return ids;
+}
+
+Result<std::vector<ImageJob>> image_jobs(const ClientCommandArgs& a, int& bad_rows, const std::set<int>& known) {
+  auto csv = read_bop_results(a.hypotheses);
+  if (!csv) return csv.error();
+  for (const CsvRowError& e : csv->errors) std::fprintf(stderr, "hvs client: skipped %s\n", e.message.c_str());
+  bad_rows = static_cast<int>(csv->errors.size());
+  std::map<std::pair<int, int>, ImageJob> images;
+  for (const BopResultRow& r : csv->rows) {
+    if ((a.scene >= 0 && r.scene_id != a.scene) || (a.im_id >= 0 && r.im_id != a.im_id)) continue;
+    if (!known.count(r.hypothesis.model_id)) {
+      std::fprintf(stderr, "hvs client: %s line %d: unknown obj_id %d: the server has no such model; skipped\n",
+                   a.hypotheses.c_str(), r.line, r.hypothesis.model_id);
+      ++bad_rows;
+      continue;
+    }
+    ImageJob& j = images[{r.scene_id, r.im_id}];
+    j.scene_id = r.scene_id, j.im_id = r.im_id;
+    j.rows.push_back(r);
+  }
+  std::vector<ImageJob> out;
+  for (auto& [k, j] : images) out.push_back(std::move(j));
+  if (out.empty()) return Error{a.hypotheses + ": no usable hypotheses for the images asked for"};
+  return out;
+}
+
+Result<v1::VerifyRequest> request_for(const BopDataset& ds, const ImageJob& j, const ClientCommandArgs& a,
+                                      const std::string& frame_id) {
+  auto frame = load_bop_frame(ds, j.scene_id, j.im_id);
+  if (!frame) return frame.error();
+  v1::VerifyRequest req;
+  req.set_request_id(frame_id);
+  FrameEncoding enc;
+  enc.depth_png = a.depth_png;
+  if (Status s = to_proto(*frame, frame_id, enc, req.mutable_frame()); !s) return s.error();
+  for (const BopResultRow& r : j.rows) to_proto(r.hypothesis, "line_" + std::to_string(r.line), req.add_detections());
+  v1::VerifyOptions* o = req.mutable_options();
+  o->set_search(a.search);
+  o->set_pixel_stride(a.pixel_stride);
+  o->set_clutter_weight(a.clutter_weight);
+  o->set_support(a.support);
+  return req;
+}
+
+
+/// Accepted verifications as BOP rows (what `hvs verify --out` writes).
+void accepted_rows(const v1::VerifyResponse& res, const ImageJob& j, double time_s, std::vector<BopResultRow>& out) {
+  for (const v1::Verification& v : res.verifications()) {
+    if (!v.accepted()) continue;
+    auto h = hypothesis_of(v);
+    if (!h) continue;
+    BopResultRow row;
+    row.scene_id = j.scene_id, row.im_id = j.im_id, row.time = time_s;
+    row.hypothesis = *h;
+    row.hypothesis.prior_score = v.result_score();
+    out.push_back(row);
+  }
+}
+
+int run_verify_remote(const ClientCommandArgs& a, const ChannelOptions& co) {
+  auto ds = open_bop_dataset(a.dataset);
+  if (!ds) return std::fprintf(stderr, "hvs client: %s\n", ds.message().c_str()), 2;
+  auto stub = v1::HypothesisVerifier::NewStub(make_channel(co));
+  auto known = server_models(*stub, co);
+  if (!known) return std::fprintf(stderr, "hvs client: %s\n", known.message().c_str()), 2;
+  int bad_rows = 0;
+  auto jobs = image_jobs(a, bad_rows, *known);
+  if (!jobs) return std::fprintf(stderr, "hvs client: %s\n", jobs.message().c_str()), 2;
+  std::vector<BopResultRow> rows;
+  std::string report = "[";
+  int failures = bad_rows, verified = 0;
+  for (const ImageJob& j : *jobs) {
+    char id[64];
+    std::snprintf(id, sizeof id, "%06d_%06d", j.scene_id, j.im_id);
+    auto req = request_for(*ds, j, a, id);
+    if (!req) {
+      std::fprintf(stderr, "hvs client: scene %d image %d skipped: %s\n", j.scene_id, j.im_id, req.message().c_str());
+      ++failures;
+      continue;
+    }
+    const auto t0 = Clock::now();
+    v1::VerifyResponse res;
+    grpc::Status st;
+    for (int attempt = 0; attempt < 4; ++attempt) {  // beyond gRPC's own retries: a server that went away
+      grpc::ClientContext ctx;
+      prepare_context(ctx, co, a.deadline_s, id);
+      res.Clear();
+      st = stub->Verify(&ctx, *req, &res);
+      if (st.error_code() != grpc::UNAVAILABLE) break;
+      std::this_thread::sleep_for(std::chrono::milliseconds(100 << attempt));
+    }
+    const double dt = std::chrono::duration<double>(Clock::now() - t0).count();
+    if (!st.ok()) {
+      std::fprintf(stderr, "hvs client: scene %d image %d: %s\n", j.scene_id, j.im_id, status_text(st).c_str());
+      ++failures;
+      continue;
+    }
+    ++verified;
+    accepted_rows(res, j, dt, rows);
+    int acc = 0;
+    for (const auto& v : res.verifications()) acc += v.accepted();
+    std::printf("scene %d image %d: %d hypotheses, %d accepted, %.3f s (server %.3f s, device %s)\n", j.scene_id,
+                j.im_id, res.verifications_size(), acc, dt, res.timing().total_s(), res.device().c_str());
+    if (!a.report.empty()) {
+      std::string js;
+      google::protobuf::util::JsonPrintOptions jo;
+      jo.preserve_proto_field_names = true;
+      (void)google::protobuf::util::MessageToJsonString(res, &js, jo);
+      report += (report.size() > 1 ? ",\n" : "\n") + js;
+    }
+  }
+  std::fflush(stdout);
+  if (!a.out.empty()) {
+    std::error_code ec;
+    if (fs::path(a.out).has_parent_path()) fs::create_directories(fs::path(a.out).parent_path(), ec);
+    if (Status s = write_bop_results(a.out, rows); !s) {
+      std::fprintf(stderr, "hvs client: %s\n", s.message().c_str());
+      ++failures;
+    }
+  }
+  if (!a.report.empty()) {
+    std::ofstream(a.report) << report << "\n]\n";
+  }
+  std::fprintf(stderr, "hvs client: %d of %zu image(s) verified, %zu accepted, %d problem(s)\n", verified,
+               jobs->size(), rows.size(), failures);
+  return verified == 0 ? 2 : (failures ? 1 : 0);
+}
+
+int run_stream(const ClientCommandArgs& a, const ChannelOptions& co) {
+  auto ds = open_bop_dataset(a.dataset);
+  if (!ds) return std::fprintf(stderr, "hvs client: %s\n", ds.message().c_str()), 2;
+  auto stub = v1::HypothesisVerifier::NewStub(make_channel(co));
+  auto known = server_models(*stub, co);
+  if (!known) return std::fprintf(stderr, "hvs client: %s\n", known.message().c_str()), 2;
+  int bad_rows = 0;
+  auto jobs = image_jobs(a, bad_rows, *known);
+  if (!jobs) return std::fprintf(stderr, "hvs client: %s\n", jobs.message().c_str()), 2;
+  std::vector<v1::VerifyRequest> frames;
+  for (int rep = 0; rep < std::max(1, a.repeat); ++rep)
+    for (const ImageJob& j : *jobs) {
+      char id[64];
+      std::snprintf(id, sizeof id, "%06d_%06d_%d", j.scene_id, j.im_id, rep);
+      auto req = request_for(*ds, j, a, id);
+      if (!req) return std::fprintf(stderr, "hvs client: %s\n", req.message().c_str()), 2;
+      frames.push_back(std::move(*req));
+    }
+  grpc::ClientContext ctx;
+  prepare_context(ctx, co, a.deadline_s * static_cast<double>(frames.size()), "stream");
+  auto stream = stub->VerifyStream(&ctx);
+  std::thread writer([&] {
+    const auto t0 = Clock::now();
+    for (size_t i = 0; i < frames.size(); ++i) {
+      if (a.fps > 0) std::this_thread::sleep_until(t0 + std::chrono::duration_cast<Clock::duration>(
+                                                             std::chrono::duration<double>(i / a.fps)));
+      if (!stream->Write(frames[i])) break;
+    }
+    stream->WritesDone();
+  });
+  v1::StreamResult r;
+  size_t results = 0, skipped = 0, errors = 0;
+  while (stream->Read(&r)) {
+    ++results;
+    skipped += r.skipped_frame_ids_size();
+    if (r.error_code()) ++errors;
+    int acc = 0;
+    for (const auto& v : r.response().verifications()) acc += v.accepted();
+    std::printf("frame %s (#%llu): %s", r.frame_id().c_str(), static_cast<unsigned long long>(r.sequence()),
+                r.error_code() ? ("error " + r.error_message()).c_str() : (std::to_string(acc) + " accepted").c_str());
+    if (r.skipped_frame_ids_size()) {
+      std::printf("; skipped");
+      for (const auto& s : r.skipped_frame_ids()) std::printf(" %s", s.c_str());
+    }
+    std::printf("\n");
+  }
+  writer.join();
+  grpc::Status st = stream->Finish();
+  std::fflush(stdout);
+  std::fprintf(stderr, "hvs client: stream of %zu frame(s): %zu result(s), %zu skipped, %zu error(s); %s\n",
+               frames.size(), results, skipped, errors, status_text(st).c_str());
+  if (!st.ok()) return 2;
+  return results + skipped == frames.size() && errors == 0 ? 0 : 1;
+}
+
+int run_score(const ClientCommandArgs& a, const ChannelOptions& co) {
+  auto ds = open_bop_dataset(a.dataset);
+  if (!ds) return std::fprintf(stderr, "hvs client: %s\n", ds.message().c_str()), 2;
+  auto stub = v1::HypothesisVerifier::NewStub(make_channel(co));
+  auto known = server_models(*stub, co);
+  if (!known) return std::fprintf(stderr, "hvs client: %s\n", known.message().c_str()), 2;
+  int bad_rows = 0;
+  auto jobs = image_jobs(a, bad_rows, *known);
+  if (!jobs) return std::fprintf(stderr, "hvs client: %s\n", jobs.message().c_str()), 2;
+  int failures = 0;
+  std::printf("%5s %6s %5s  %-8s %5s %8s %8s %s\n", "line", "obj_id", "prior", "verdict", "score", "inliers",
+              "conflict", "reason");
+  for (const ImageJob& j : *jobs) {
+    auto frame = load_bop_frame(*ds, j.scene_id, j.im_id);
+    if (!frame) {
+      std::fprintf(stderr, "hvs client: %s\n", frame.message().c_str());
+      ++failures;
+      continue;
+    }
+    v1::ScorePoseRequest base;
+    FrameEncoding enc;
+    enc.depth_png = a.depth_png;
+    if (Status s = to_proto(*frame, "", enc, base.mutable_frame()); !s) return 2;
+    base.set_pixel_stride(a.pixel_stride);
+    for (const BopResultRow& r : j.rows) {
+      v1::ScorePoseRequest req = base;
+      req.set_request_id("line_" + std::to_string(r.line));
+      req.set_class_id(std::to_string(r.hypothesis.model_id));
+      to_proto(r.hypothesis.T_cam_model, req.mutable_transform());
+      grpc::ClientContext ctx;
+      prepare_context(ctx, co, a.deadline_s, req.request_id());
+      v1::ScorePoseResponse res;
+      grpc::Status st = stub->ScorePose(&ctx, req, &res);
+      if (!st.ok()) {
+        std::fprintf(stderr, "hvs client: line %d: %s\n", r.line, status_text(st).c_str());
+        ++failures;
+        continue;
+      }
+      const v1::Verification& v = res.verification();
+      std::printf("%5d %6d %5.2f  %-8s %5.3f %8.3f %8.3f %s\n", r.line, r.hypothesis.model_id,
+                  r.hypothesis.prior_score, v.accepted() ? "accepted" : "rejected", v.score(), v.inlier_fraction(),
+                  v.conflict_fraction(), v.reason().c_str());
+    }
+  }
+  return failures ? 1 : 0;
+}
+
+int run_upload(const ClientCommandArgs& a, const ChannelOptions& co) {
+  auto bytes = read_file(a.model_file, "--model");
+  if (!bytes) return std::fprintf(stderr, "hvs client: %s\n", bytes.message().c_str()), 2;
+  std::string ext = fs::path(a.model_file).extension().string();
+  if (!ext.empty()) ext = ext.substr(1);
+  std::string class_id = a.class_id;
+  if (class_id.empty()) {  // obj_000007.ply -> 7
+    const std::string stem = fs::path(a.model_file).stem().string();
+    class_id = stem;
+  }
+  auto stub = v1::HypothesisVerifier::NewStub(make_channel(co));
+  grpc::ClientContext ctx;
+  prepare_context(ctx, co, a.deadline_s, "upload");
+  v1::ModelInfo info;
+  auto w = stub->UploadModel(&ctx, &info);
+  v1::ModelChunk c;
+  c.mutable_header()->set_class_id(class_id);
+  c.mutable_header()->set_format(ext);
+  c.mutable_header()->set_total_bytes(bytes->size());
+  c.mutable_header()->set_sha256(sha256_hex(*bytes));
+  bool ok = w->Write(c);
+  for (size_t off = 0; ok && off < bytes->size(); off += 1 << 20) {
+    v1::ModelChunk d;
+    d.set_data(bytes->substr(off, 1 << 20));
+    ok = w->Write(d);
+  }
+  w->WritesDone();
+  grpc::Status st = w->Finish();
+  if (!st.ok()) return std::fprintf(stderr, "hvs client: upload: %s\n", status_text(st).c_str()), 2;
+  std::printf("%s: %llu bytes, sha256 %s, %u vertices, %u triangles, %u sites\n", info.class_id().c_str(),
+              static_cast<unsigned long long>(info.bytes()), info.sha256().c_str(), info.vertices(), info.triangles(),
+              info.sites());
+  return 0;
+}
+
+int run_models(const ClientCommandArgs&, const ChannelOptions& co) {
+  auto stub = v1::HypothesisVerifier::NewStub(make_channel(co));
+  grpc::ClientContext ctx;
+  prepare_context(ctx, co, 30, "models");
+  v1::ListModelsResponse res;
+  grpc::Status st = stub->ListModels(&ctx, {}, &res);
+  if (!st.ok()) return std::fprintf(stderr, "hvs client: models: %s\n", status_text(st).c_str()), 2;
+  for (const v1::ModelInfo& m : res.models())
+    std::printf("%s %s %llu bytes %u vertices %u triangles %u sites sha256 %s\n", m.class_id().c_str(),
+                m.format().c_str(), static_cast<unsigned long long>(m.bytes()), m.vertices(), m.triangles(), m.sites(),
+                m.sha256().c_str());
+  return 0;
+}
+
+}  // namespace
+
+int run_client(const ClientCommandArgs& a) {
+  auto co = channel_options(a);
+  if (!co) return std::fprintf(stderr, "hvs client: %s\n", co.message().c_str()), 2;
+  if (a.action == "verify") return run_verify_remote(a, *co);
+  if (a.action == "stream") return run_stream(a, *co);
+  if (a.action == "score") return run_score(a, *co);
+  if (a.action == "upload") return run_upload(a, *co);
+  if (a.action == "models") return run_models(a, *co);
+  std::fprintf(stderr, "hvs client: unknown action '%s'\n", a.action.c_str());
+  return 2;
+}
+
+}  // namespace hvs::server

@@ -1,0 +1,210 @@
+// `hvs serve`: the gRPC service with health, reflection, TLS, a bearer token, Prometheus metrics, an access
+// log, and a graceful drain on SIGTERM.
+#include <grpcpp/ext/proto_server_reflection_plugin.h>
+#include <grpcpp/grpcpp.h>
+#include <grpcpp/health_check_service_interface.h>
+#include <signal.h>
+
+#include <cstdio>
+#include <fstream>
+#include <sstream>
+
+#include "server/commands.hpp"
+#include "server/http_server.hpp"
+#include "server/service.hpp"
+
+namespace hvs::server {
+namespace {
+
+Result<std::string> read_text(const std::string& path, const char* what) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) return Error{std::string(what) + " " + path + ": cannot be read"};
+  std::ostringstream ss;
+  ss << in.rdbuf();
+  return ss.str();
+}
+
+Result<std::string> read_token(const std::string& path) {
+  auto t = read_text(path, "--token-file");
+  if (!t) return t;
+  std::string s = t->substr(0, t->find('\n'));
+  while (!s.empty() && (s.back() == '\r' || s.back() == ' ' || s.back() == '\t')) s.pop_back();
+  if (s.empty()) return Error{"--token-file " + path + ": the first line (the token) is empty"};
+  return s;
+}
+
+constexpr const char* kServiceName = "hvs.v1.HypothesisVerifier";
+
+}  // namespace
+
+int run_serve(const ServeCommandArgs& a) {
+  auto fail = [](const std::string& m) {
+    std::fprintf(stderr, "hvs serve: %s\n", m.c_str());
+    return 2;
+  };
+  // SIGTERM / SIGINT are taken by sigtimedwait below: block them before any thread starts (threads inherit).
+  sigset_t sigs;
+  sigemptyset(&sigs);
+  sigaddset(&sigs, SIGTERM);
+  sigaddset(&sigs, SIGINT);
+  pthread_sigmask(SIG_BLOCK, &sigs, nullptr);
+  signal(SIGPIPE, SIG_IGN);
+
+  ServiceParams sp;
+  sp.limits.max_hypotheses = a.max_hypotheses;
+  sp.limits.max_pixels = a.max_pixels;
+  if (a.max_hypotheses < 1 || a.max_pixels < 1) return fail("--max-hypotheses and --max-pixels must be >= 1");
+  if (!a.token_file.empty()) {
+    auto t = read_token(a.token_file);
+    if (!t) return fail(t.message());
+    sp.token = *t;
+  }
+  std::shared_ptr<grpc::ServerCredentials> creds;
+  if (!a.tls_cert.empty() || !a.tls_key.empty()) {
+    if (a.tls_cert.empty() || a.tls_key.empty()) return fail("--tls-cert and --tls-key go together");
+    auto cert = read_text(a.tls_cert, "--tls-cert");
+    if (!cert) return fail(cert.message());
+    auto key = read_text(a.tls_key, "--tls-key");
+    if (!key) return fail(key.message());
+    grpc::SslServerCredentialsOptions o;
+    o.pem_key_cert_pairs.push_back({*key, *cert});
+    if (!a.tls_client_ca.empty()) {
+      auto ca = read_text(a.tls_client_ca, "--tls-client-ca");
+      if (!ca) return fail(ca.message());
+      o.pem_root_certs = *ca;
+      o.client_certificate_request = GRPC_SSL_REQUEST_AND_REQUIRE_CLIENT_CERTIFICATE_AND_VERIFY;
+    }
+    creds = grpc::SslServerCredentials(o);
+  } else {
+    if (!a.tls_client_ca.empty()) return fail("--tls-client-ca needs --tls-cert and --tls-key");
+    creds = grpc::InsecureServerCredentials();
+  }
+
+  auto store = ModelStore::open(a.models);
+  if (!store) return fail(store.message());
+  for (const std::string& e : (*store)->load_errors()) std::fprintf(stderr, "hvs serve: model skipped: %s\n", e.c_str());
+
+  MetricsRegistry metrics;
+  Histogram& batch_requests = metrics.histogram("hvs_batch_requests", "requests merged into one device batch", {},
+                                                {1, 2, 4, 8, 16, 32, 64});
+  Histogram& batch_hyps = metrics.histogram("hvs_batch_hypotheses", "hypotheses in one device batch", {},
+                                            {1, 4, 16, 64, 256, 1024, 4096});
+  Histogram& device_s = metrics.histogram("hvs_device_seconds", "render + score (+ search) time of one device batch");
+  SchedulerParams schp;
+  schp.backend = a.backend;
+  schp.device = a.device;
+  schp.queue_capacity = a.queue;
+  schp.batch_wait_s = a.batch_wait_ms / 1000.0;
+  auto scheduler = Scheduler::start(schp, **store, [&](int reqs, int hyps, double s) {
+    batch_requests.observe(reqs);
+    batch_hyps.observe(hyps);
+    device_s.observe(s);
+  });
+  if (!scheduler) return fail(scheduler.message());
+
+  FILE* log_file = nullptr;
+  if (a.access_log == "-") {
+    log_file = stderr;
+  } else if (!a.access_log.empty()) {
+    log_file = std::fopen(a.access_log.c_str(), "a");
+    if (!log_file) return fail("--access-log " + a.access_log + ": cannot be opened for appending");
+  }
+  AccessLog log(log_file);
+  VerifierService service(sp, **store, **scheduler, metrics, log_file ? &log : nullptr);
+
+  Gauge& queue_depth = metrics.gauge("hvs_queue_depth", "requests waiting for the device");
+  Gauge& in_flight = metrics.gauge("hvs_in_flight", "RPCs being handled");
+  Gauge& models_gauge = metrics.gauge("hvs_models", "models the server holds");
+  Gauge& serving = metrics.gauge("hvs_serving", "1 while serving, 0 while draining or with the device lost");
+  Counter& merged = metrics.counter("hvs_merged_requests_total", "requests that shared a device batch with others");
+  std::unique_ptr<HttpServer> http;
+  if (!a.metrics.empty()) {
+    HttpServerParams hp;
+    hp.address = a.metrics;
+    uint64_t merged_seen = 0;
+    std::mutex merged_mutex;
+    auto h = HttpServer::start(hp, [&](const HttpRequest& r) {
+      HttpResponse res;
+      if (r.path != "/metrics") {
+        res.status = 404;
+        res.body = "only /metrics is served here\n";
+        return res;
+      }
+      queue_depth.set(static_cast<double>((*scheduler)->queue_depth()));
+      in_flight.set(service.in_flight());
+      models_gauge.set(static_cast<double>((*store)->current()->models.size()));
+      serving.set(service.draining() || (*scheduler)->device_lost() ? 0 : 1);
+      {
+        std::lock_guard lock(merged_mutex);
+        const uint64_t m = (*scheduler)->stats().merged_requests;
+        merged.inc(static_cast<double>(m - merged_seen));
+        merged_seen = m;
+      }
+      res.content_type = kMetricsContentType;
+      res.body = metrics.exposition();
+      return res;
+    });
+    if (!h) return fail("--metrics: " + h.message());
+    http = std::move(*h);
+  }
+
+  grpc::EnableDefaultHealthCheckService(true);
+  grpc::reflection::InitProtoReflectionServerBuilderPlugin();
+  grpc::ServerBuilder builder;
+  int port = 0;
+  builder.AddListeningPort(a.listen, creds, &port);
+  builder.SetMaxReceiveMessageSize(a.max_message_mb << 20);
+  if (a.max_connection_age_s > 0) {
+    builder.AddChannelArgument(GRPC_ARG_MAX_CONNECTION_AGE_MS, static_cast<int>(a.max_connection_age_s * 1000));
+    builder.AddChannelArgument(GRPC_ARG_MAX_CONNECTION_AGE_GRACE_MS, static_cast<int>(a.drain_timeout_s * 1000));
+  }
+  builder.RegisterService(&service);
+  std::unique_ptr<grpc::Server> server = builder.BuildAndStart();
+  if (!server || port == 0) return fail("cannot listen on " + a.listen + " (address in use or not valid?)");
+  auto* health = server->GetHealthCheckService();
+  health->SetServingStatus(true);
+  health->SetServingStatus(kServiceName, true);
+  if (!a.port_file.empty()) {
+    const std::string tmp = a.port_file + ".tmp";
+    std::ofstream(tmp) << port << "\n";
+    std::rename(tmp.c_str(), a.port_file.c_str());
+  }
+  const std::string host = a.listen.substr(0, a.listen.rfind(':'));
+  std::fprintf(stderr, "hvs serve: listening on %s:%d (%s%s), %zu model(s), device %s%s%s\n", host.c_str(), port,
+               a.tls_cert.empty() ? "plaintext" : "TLS",
+               a.tls_client_ca.empty() ? "" : ", client certificates required", (*store)->current()->models.size(),
+               (*scheduler)->device().c_str(), sp.token.empty() ? "" : ", bearer token required",
+               http ? (", metrics on http://" + http->address() + "/metrics").c_str() : "");
+  std::fflush(stderr);
+
+  // Wait for SIGTERM / SIGINT; meanwhile report a lost device as NOT_SERVING.
+  int sig = 0;
+  bool lost_reported = false;
+  for (;;) {
+    timespec ts{0, 200'000'000};
+    sig = sigtimedwait(&sigs, nullptr, &ts);
+    if (sig == SIGTERM || sig == SIGINT) break;
+    if ((*scheduler)->device_lost() && !lost_reported) {
+      health->SetServingStatus(false);
+      health->SetServingStatus(kServiceName, false);
+      std::fprintf(stderr, "hvs serve: the Vulkan device was lost: NOT_SERVING\n");
+      lost_reported = true;
+    }
+  }
+  std::fprintf(stderr, "hvs serve: %s: draining (%d call(s) in flight, up to %.0f s)\n",
+               sig == SIGTERM ? "SIGTERM" : "SIGINT", service.in_flight(), a.drain_timeout_s);
+  std::fflush(stderr);
+  health->SetServingStatus(false);
+  health->SetServingStatus(kServiceName, false);
+  service.set_draining();
+  const auto deadline = std::chrono::system_clock::now() +
+                        std::chrono::milliseconds(static_cast<long>(a.drain_timeout_s * 1000));
+  server->Shutdown(deadline);
+  (*scheduler)->drain();
+  if (http) http->stop();
+  std::fprintf(stderr, "hvs serve: drained, exiting\n");
+  if (log_file && log_file != stderr) std::fclose(log_file);
+  return 0;
+}
+
+}  // namespace hvs::server

@@ -1,0 +1,180 @@
+#include "server/model_store.hpp"
+
+#include <openssl/evp.h>
+
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+
+#include "core/model_io.hpp"
+#include "verify/sites.hpp"
+
+namespace fs = std::filesystem;
+
+namespace hvs::server {
+namespace {
+
+Result<std::string> read_all(const fs::path& p) {
+  std::ifstream in(p, std::ios::binary);
+  if (!in) return Error{p.string() + ": cannot be read"};
+  std::ostringstream ss;
+  ss << in.rdbuf();
+  return ss.str();
+}
+
+Result<Model> load_file(const fs::path& p, int id, const std::string& format) {
+  ModelLoadOptions o;
+  o.id = id;
+  char name[32];
+  std::snprintf(name, sizeof name, "obj_%06d", id);
+  o.name = name;
+  if (format == "ply") {
+    o.units = LengthUnit::Millimetre;  // BOP models
+    return load_ply(p.string(), o);
+  }
+  return load_gltf(p.string(), o);
+}
+
+/// Builds a set from loaded models: sites for photometric models without them, then the render library.
+Result<std::shared_ptr<ModelSet>> make_set(std::map<int, StoredModel> models, uint64_t version) {
+  std::vector<Model> list;
+  for (auto& [id, m] : models) list.push_back(m.model);
+  if (auto n = prepare_models_for_verification(list); !n) return n.error();
+  auto set = std::make_shared<ModelSet>();
+  set->version = version;
+  for (Model& m : list) {
+    StoredModel& s = models.at(m.id);
+    s.model = std::move(m);
+    s.site_names.clear();
+    for (const CorrelationSite& c : s.model.sites) s.site_names.push_back(c.name);
+    if (Status st = set->library.add(s.model); !st) return Error{s.path + ": " + st.message()};
+  }
+  set->models = std::move(models);
+  return set;
+}
+
+int id_of_file(const fs::path& p, std::string& format) {
+  const std::string name = p.filename().string(), ext = p.extension().string();
+  if (ext != ".ply" && ext != ".glb" && ext != ".gltf") return -1;
+  int id = -1;
+  char tail = 0;
+  if (name.size() != 10 + ext.size() || std::sscanf(name.c_str(), "obj_%6d%c", &id, &tail) != 2 || tail != '.')
+    return -1;
+  format = ext.substr(1);
+  return id;
+}
+
+}  // namespace
+
+std::string sha256_hex(const std::string& bytes) {
+  unsigned char md[EVP_MAX_MD_SIZE];
+  unsigned int len = 0;
+  EVP_Digest(bytes.data(), bytes.size(), md, &len, EVP_sha256(), nullptr);
+  static const char* hex = "0123456789abcdef";
+  std::string out;
+  for (unsigned i = 0; i < len; ++i) out += {hex[md[i] >> 4], hex[md[i] & 15]};
+  return out;
+}
+
+Result<std::unique_ptr<ModelStore>> ModelStore::open(const std::string& dir, const ModelStoreParams& params) {
+  std::error_code ec;
+  fs::create_directories(dir, ec);
+  if (ec || !fs::is_directory(dir)) return Error{"--models " + dir + ": not a usable folder" + (ec ? ": " + ec.message() : "")};
+  auto store = std::unique_ptr<ModelStore>(new ModelStore);
+  store->dir_ = dir;
+  store->params_ = params;
+  std::map<int, StoredModel> models;
+  std::vector<fs::path> files;
+  for (const auto& e : fs::directory_iterator(dir, ec)) files.push_back(e.path());
+  std::sort(files.begin(), files.end());
+  for (const fs::path& p : files) {
+    std::string format;
+    const int id = id_of_file(p, format);
+    if (id < 0) continue;
+    if (models.count(id)) {
+      store->load_errors_.push_back(p.string() + ": obj_id " + std::to_string(id) + " already loaded from " +
+                                    models.at(id).path + "; ignored");
+      continue;
+    }
+    auto bytes = read_all(p);
+    if (!bytes) {
+      store->load_errors_.push_back(bytes.message());
+      continue;
+    }
+    auto m = load_file(p, id, format);
+    if (!m) {
+      store->load_errors_.push_back(m.message());
+      continue;
+    }
+    StoredModel s;
+    s.model = std::move(*m);
+    s.path = p.string();
+    s.format = format;
+    s.sha256 = sha256_hex(*bytes);
+    s.bytes = bytes->size();
+    models.emplace(id, std::move(s));
+  }
+  auto set = make_set(std::move(models), 1);
+  if (!set) return set.error();
+  store->current_ = std::move(*set);
+  return store;
+}
+
+std::shared_ptr<const ModelSet> ModelStore::current() const {
+  std::lock_guard lock(mutex_);
+  return current_;
+}
+
+Result<StoredModel> ModelStore::add(int id, const std::string& format, const std::string& bytes) {
+  if (format != "ply" && format != "glb") return Error{"format must be \"ply\" or \"glb\", got \"" + format + "\""};
+  if (bytes.empty()) return Error{"the model file is empty"};
+  if (bytes.size() > params_.max_model_bytes)
+    return Error{"the model file has " + std::to_string(bytes.size()) + " bytes; the limit is " +
+                 std::to_string(params_.max_model_bytes)};
+  std::lock_guard one(add_mutex_);
+  char stem[32];
+  std::snprintf(stem, sizeof stem, "obj_%06d", id);
+  const fs::path final_path = fs::path(dir_) / (std::string(stem) + "." + format);
+  const fs::path tmp = fs::path(dir_) / (".upload_" + std::string(stem) + "." + format);
+  {
+    std::ofstream out(tmp, std::ios::binary | std::ios::trunc);
+    out.write(bytes.data(), static_cast<std::streamsize>(bytes.size()));
+    if (!out) return Error{tmp.string() + ": cannot be written"};
+  }
+  auto m = load_file(tmp, id, format);
+  if (!m) {
+    std::error_code ec;
+    fs::remove(tmp, ec);
+    std::string msg = m.message();
+    if (auto pos = msg.find(tmp.string()); pos != std::string::npos) msg.replace(pos, tmp.string().size(), "upload");
+    return Error{msg};
+  }
+  std::map<int, StoredModel> models = current()->models;
+  StoredModel s;
+  s.model = std::move(*m);
+  s.path = final_path.string();
+  s.format = format;
+  s.sha256 = sha256_hex(bytes);
+  s.bytes = bytes.size();
+  models[id] = std::move(s);
+  auto set = make_set(std::move(models), current()->version + 1);
+  if (!set) {
+    std::error_code ec;
+    fs::remove(tmp, ec);
+    return set.error();
+  }
+  std::error_code ec;
+  for (const char* ext : {".ply", ".glb", ".gltf"}) {
+    const fs::path other = fs::path(dir_) / (std::string(stem) + ext);
+    if (other != final_path) fs::remove(other, ec);
+  }
+  fs::rename(tmp, final_path, ec);
+  if (ec) return Error{final_path.string() + ": cannot be stored: " + ec.message()};
+  StoredModel result = (*set)->models.at(id);
+  std::lock_guard lock(mutex_);
+  current_ = std::move(*set);
+  return result;
+}
+
+}  // namespace hvs::server

@@ -1,0 +1,83 @@
+#pragma once
+// The gRPC service hvs.v1.HypothesisVerifier: a thin transport layer. Each handler checks the token,
+// converts the request (server/convert.hpp), hands device work to the Scheduler and converts the outcome
+// back; every call is counted in the metrics and written as one JSON line to the access log.
+#include <atomic>
+#include <cstdio>
+#include <memory>
+#include <mutex>
+#include <string>
+
+#include "hvs/v1/verifier.grpc.pb.h"
+#include "server/convert.hpp"
+#include "server/metrics.hpp"
+#include "server/model_store.hpp"
+#include "server/scheduler.hpp"
+
+namespace hvs::server {
+
+struct ServiceParams {
+  RequestLimits limits;
+  std::string token;              ///< bearer token; empty = none required
+  double default_deadline_s = 120;  ///< for calls that arrive without a deadline [s]
+  double stream_idle_poll_s = 0.02; ///< how often waiting handlers look for cancellation [s]
+};
+
+/// One JSON object per line: time, method, code, seconds, request id, peer, hypotheses, error.
+class AccessLog {
+ public:
+  explicit AccessLog(FILE* out) : out_(out) {}
+  void write(const std::string& json_line);
+
+ private:
+  std::mutex mutex_;
+  FILE* out_;
+};
+
+class VerifierService final : public v1::HypothesisVerifier::Service {
+ public:
+  VerifierService(ServiceParams params, ModelStore& store, Scheduler& scheduler, MetricsRegistry& metrics,
+                  AccessLog* log);
+
+  /// New calls get UNAVAILABLE; running streams end after their current frame.
+  void set_draining() { draining_ = true; }
+  bool draining() const { return draining_; }
+  /// Calls being handled now.
+  int in_flight() const { return in_flight_; }
+
+  grpc::Status Verify(grpc::ServerContext* ctx, const v1::VerifyRequest* req, v1::VerifyResponse* res) override;
+  grpc::Status VerifyStream(grpc::ServerContext* ctx,
+                            grpc::ServerReaderWriter<v1::StreamResult, v1::VerifyRequest>* stream) override;
+  grpc::Status ScorePose(grpc::ServerContext* ctx, const v1::ScorePoseRequest* req,
+                         v1::ScorePoseResponse* res) override;
+  grpc::Status ScanStream(grpc::ServerContext* ctx,
+                          grpc::ServerReaderWriter<v1::ScanResponse, v1::ScanRequest>* stream) override;
+  grpc::Status UploadModel(grpc::ServerContext* ctx, grpc::ServerReader<v1::ModelChunk>* reader,
+                           v1::ModelInfo* res) override;
+  grpc::Status ListModels(grpc::ServerContext* ctx, const v1::ListModelsRequest* req,
+                          v1::ListModelsResponse* res) override;
+
+ private:
+  struct Call;
+  grpc::Status admit(grpc::ServerContext* ctx) const;
+  /// Runs a verification job and waits for it, honouring the call's deadline and cancellation.
+  JobOutcome run_job(grpc::ServerContext* ctx, VerifyInput input);
+  grpc::Status check_models(const std::vector<WireHypothesis>& hyps) const;
+  void fill(const VerifyInput& in, JobOutput& out, v1::VerifyResponse* res) const;
+
+  ServiceParams params_;
+  ModelStore& store_;
+  Scheduler& scheduler_;
+  MetricsRegistry& metrics_;
+  AccessLog* log_;
+  std::atomic<bool> draining_{false};
+  std::atomic<int> in_flight_{0};
+};
+
+/// Constant-time comparison (of SHA-256 digests, so the time depends on neither content nor length).
+bool token_matches(const std::string& given, const std::string& expected);
+
+grpc::StatusCode to_grpc(JobCode c);
+grpc::StatusCode to_grpc(WireCode c);
+
+}  // namespace hvs::server
