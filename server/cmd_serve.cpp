@@ -118,11 +118,11 @@ int run_serve(const ServeCommandArgs& a) {
   Gauge& serving = metrics.gauge("hvs_serving", "1 while serving, 0 while draining or with the device lost");
   Counter& merged = metrics.counter("hvs_merged_requests_total", "requests that shared a device batch with others");
   std::unique_ptr<HttpServer> http;
+  uint64_t merged_seen = 0;  // what hvs_merged_requests_total has been given so far
+  std::mutex merged_mutex;
   if (!a.metrics.empty()) {
     HttpServerParams hp;
     hp.address = a.metrics;
-    uint64_t merged_seen = 0;
-    std::mutex merged_mutex;
     auto h = HttpServer::start(hp, [&](const HttpRequest& r) {
       HttpResponse res;
       if (r.path != "/metrics") {

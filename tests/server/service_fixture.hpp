@@ -1,0 +1,78 @@
+#pragma once
+// What the service tests share: the demo and LM-O requests built from the files, stubs, status checks.
+#include <gmock/gmock.h>
+#include <gtest/gtest.h>
+
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+#include <string>
+
+#include "core/bop.hpp"
+#include "server/client.hpp"
+#include "server/convert.hpp"
+#include "tests/support/cli.hpp"
+#include "tests/support/server_process.hpp"
+
+namespace hvs::test {
+
+namespace fs = std::filesystem;
+
+inline const std::string kDemo = std::string(HVS_SOURCE_DIR) + "/assets/demo";
+inline const std::string kLmo = std::string(HVS_SHARED_DATA) + "/bop_lmo_sample";
+
+inline std::unique_ptr<v1::HypothesisVerifier::Stub> stub_for(const std::string& address,
+                                                                      server::ChannelOptions o = {}) {
+  o.target = address;
+  return v1::HypothesisVerifier::NewStub(server::make_channel(o));
+}
+
+/// A Verify request for one image of a BOP dataset with all its CSV rows (those of `only_obj` when >= 0).
+inline v1::VerifyRequest dataset_request(const std::string& root, const std::string& csv, int scene, int im,
+                                                 int only_obj = -1, const std::string& search = "exhaustive") {
+  v1::VerifyRequest req;
+  auto ds = open_bop_dataset(root);
+  EXPECT_TRUE(ds.ok()) << ds.message();
+  if (!ds) return req;
+  auto frame = load_bop_frame(*ds, scene, im);
+  EXPECT_TRUE(frame.ok()) << frame.message();
+  auto rows = read_bop_results(csv);
+  EXPECT_TRUE(rows.ok()) << rows.message();
+  if (!frame || !rows) return req;
+  EXPECT_TRUE(server::to_proto(*frame, "frame", {}, req.mutable_frame()).ok());
+  for (const BopResultRow& r : rows->rows)
+    if (r.scene_id == scene && r.im_id == im && (only_obj < 0 || r.hypothesis.model_id == only_obj))
+      server::to_proto(r.hypothesis, "line_" + std::to_string(r.line), req.add_detections());
+  req.mutable_options()->set_search(search);
+  return req;
+}
+
+inline v1::VerifyRequest demo_request(const std::string& search = "exhaustive") {
+  return dataset_request(kDemo, kDemo + "/hypotheses.csv", 1, 1, -1, search);
+}
+
+inline grpc::Status call_verify(v1::HypothesisVerifier::Stub& stub, const v1::VerifyRequest& req,
+                                v1::VerifyResponse* res, double deadline_s = 120,
+                                const server::ChannelOptions& o = {}) {
+  grpc::ClientContext ctx;
+  server::prepare_context(ctx, o, deadline_s);
+  return stub.Verify(&ctx, req, res);
+}
+
+inline grpc::Status call_list(v1::HypothesisVerifier::Stub& stub, v1::ListModelsResponse* res,
+                              const server::ChannelOptions& o = {}) {
+  grpc::ClientContext ctx;
+  server::prepare_context(ctx, o, 30);
+  return stub.ListModels(&ctx, {}, res);
+}
+
+/// The rows of a results CSV without the time column (what must agree between server and batch CLI).
+inline std::vector<std::string> rows_without_time(const fs::path& csv) {
+  std::ifstream in(csv);
+  std::vector<std::string> out;
+  std::string line;
+  while (std::getline(in, line)) out.push_back(line.substr(0, line.rfind(',')));
+  return out;
+}
+
+}  // namespace hvs::test

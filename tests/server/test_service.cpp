@@ -1,0 +1,729 @@
+// `hvs serve` end to end on loopback: the same results as `hvs verify`, bad requests, streaming, security,
+// drain, metrics, model upload. Every server here is a real `hvs serve` process.
+#include <sys/socket.h>
+#include <netinet/in.h>
+#include <arpa/inet.h>
+
+#include <atomic>
+#include <cmath>
+#include <thread>
+
+#include "server/model_store.hpp"
+#include "tests/server/service_fixture.hpp"
+
+namespace hvs::test {
+namespace {
+
+using ::testing::HasSubstr;
+using namespace hvs::server;
+
+std::string read_text(const fs::path& p) {
+  std::ifstream in(p, std::ios::binary);
+  std::ostringstream ss;
+  ss << in.rdbuf();
+  return ss.str();
+}
+
+// ---- same results as the batch CLI ------------------------------------------------------------------------
+
+TEST(Service, LmoThroughTheServerMatchesHvsVerify) {
+  const fs::path dir = temp_dir("svc_lmo");
+  auto srv = ServerProcess::start("--models " + kLmo + "/models --backend gpu", dir, "lmo");
+  ASSERT_TRUE(srv->serving()) << srv->log();
+  const std::string csv = kLmo + "/test/000002/gt_rows_from_bop_toolkit_im3.csv";
+  const CliRun batch = run_command(std::string(HVS_CLI) + " verify --dataset " + kLmo + " --hypotheses " + csv +
+                                   " --out " + (dir / "batch.csv").string() + " --no-progress");
+  const CliRun client = run_command(std::string(HVS_CLI) + " client verify --server " + srv->address() +
+                                    " --dataset " + kLmo + " --hypotheses " + csv + " --out " +
+                                    (dir / "client.csv").string());
+  EXPECT_EQ(batch.code, 1) << batch.output;  // both skip the 7 rows without a model
+  EXPECT_EQ(client.code, 1) << client.output;
+  EXPECT_THAT(client.output, HasSubstr("unknown obj_id 1"));
+  const auto a = rows_without_time(dir / "batch.csv"), b = rows_without_time(dir / "client.csv");
+  ASSERT_EQ(a.size(), 2u);  // header + the can
+  EXPECT_EQ(a, b);
+  EXPECT_EQ(srv->stop(), 0) << srv->log();
+  fs::remove_all(dir);
+}
+
+TEST(Service, DemoSceneMatchesHvsVerifyAndReturnsAValidGlb) {
+  const fs::path dir = temp_dir("svc_demo");
+  auto srv = ServerProcess::start("--models " + kDemo + "/models --backend gpu", dir, "demo");
+  ASSERT_TRUE(srv->serving()) << srv->log();
+  for (const char* search : {"exhaustive", "none"}) {
+    const std::string common = " --dataset " + kDemo + " --hypotheses " + kDemo + "/hypotheses.csv --search " + search;
+    const CliRun batch = run_command(std::string(HVS_CLI) + " verify" + common + " --out " +
+                                     (dir / "batch.csv").string() + " --no-progress");
+    const CliRun client = run_command(std::string(HVS_CLI) + " client verify --server " + srv->address() + common +
+                                      " --out " + (dir / "client.csv").string());
+    ASSERT_EQ(batch.code, 0) << batch.output;
+    ASSERT_EQ(client.code, 0) << client.output;
+    const auto a = rows_without_time(dir / "batch.csv"), b = rows_without_time(dir / "client.csv");
+    EXPECT_GE(a.size(), 5u) << search;  // header + 4 true objects at least
+    EXPECT_EQ(a, b) << search;
+  }
+  // The response itself: ranked verdicts, the scene with its members and collisions, the .glb.
+  auto stub = stub_for(srv->address());
+  v1::VerifyRequest req = demo_request();
+  req.mutable_options()->set_return_scene_glb(true);
+  v1::VerifyResponse res;
+  ASSERT_TRUE(call_verify(*stub, req, &res).ok());
+  ASSERT_EQ(res.verifications_size(), 11);
+  int accepted = 0;
+  for (int i = 0; i < res.verifications_size(); ++i) {
+    accepted += res.verifications(i).accepted();
+    if (i > 0 && res.verifications(i).accepted()) EXPECT_TRUE(res.verifications(i - 1).accepted());
+  }
+  EXPECT_EQ(res.scene().members_size(), accepted);
+  EXPECT_EQ(accepted, 4);
+  EXPECT_GE(res.scene().collisions_size(), 2);
+  EXPECT_GT(res.scene().score(), 0);
+  for (const auto& v : res.verifications()) {
+    EXPECT_GT(v.cues().rendered_px(), 0u);
+    EXPECT_THAT(v.detection_id(), HasSubstr("line_"));
+  }
+  ASSERT_GT(res.scene_glb().size(), 1000u);
+  std::ofstream(dir / "scene.glb", std::ios::binary) << res.scene_glb();
+  const CliRun val = validate_gltf((dir / "scene.glb").string());
+  EXPECT_EQ(val.code, 0) << val.output;
+  EXPECT_EQ(srv->stop(), 0);
+  fs::remove_all(dir);
+}
+
+// ---- bad requests: the right code, the field named, the server still serving -------------------------------
+
+class ServiceBadRequests : public ::testing::Test {
+ protected:
+  static void SetUpTestSuite() {
+    dir_ = new fs::path(temp_dir("svc_bad"));
+    srv_ = ServerProcess::start("--models " + kDemo + "/models --backend cpu --max-hypotheses 16 --max-message-mb 4 "
+                                "--max-pixels 400000",
+                                *dir_, "bad")
+               .release();
+  }
+  static void TearDownTestSuite() {
+    EXPECT_EQ(srv_->stop(), 0) << srv_->log();
+    delete srv_;
+    fs::remove_all(*dir_);
+    delete dir_;
+  }
+  void SetUp() override { ASSERT_TRUE(srv_->serving()) << srv_->log(); }
+
+  /// Sends `req`, expects `code` with `field` in the message, then checks the server still verifies.
+  void expect(const v1::VerifyRequest& req, grpc::StatusCode code, const std::string& field) {
+    auto stub = stub_for(srv_->address());
+    v1::VerifyResponse res;
+    const grpc::Status st = call_verify(*stub, req, &res);
+    EXPECT_EQ(st.error_code(), code) << st.error_message();
+    EXPECT_THAT(st.error_message(), HasSubstr(field));
+    v1::VerifyRequest good = base();
+    v1::VerifyResponse ok;
+    const grpc::Status after = call_verify(*stub, good, &ok);
+    EXPECT_TRUE(after.ok()) << after.error_message();
+    EXPECT_EQ(ok.verifications_size(), 1);
+  }
+  /// The demo frame with one hypothesis (line 2 of the demo CSV: a true pose).
+  static v1::VerifyRequest base() {
+    v1::VerifyRequest r = demo_request("none");
+    auto keep = r.detections(1);
+    r.clear_detections();
+    *r.add_detections() = keep;
+    return r;
+  }
+  static inline fs::path* dir_ = nullptr;
+  static inline ServerProcess* srv_ = nullptr;
+};
+
+TEST_F(ServiceBadRequests, EmptyImage) {
+  v1::VerifyRequest r = base();
+  v1::Image* im = r.mutable_frame()->mutable_depth()->mutable_raw();
+  im->set_width(0);
+  im->set_height(0);
+  im->clear_data();
+  expect(r, grpc::INVALID_ARGUMENT, "frame.depth.raw: empty image");
+}
+
+TEST_F(ServiceBadRequests, DepthSizeDiffersFromCamera) {
+  v1::VerifyRequest r = base();
+  v1::Image* im = r.mutable_frame()->mutable_depth()->mutable_raw();
+  im->set_width(320);
+  im->set_height(240);
+  im->set_step(320 * 4);
+  im->set_data(std::string(320 * 240 * 4, '\0'));
+  expect(r, grpc::INVALID_ARGUMENT, "frame.depth: image is 320x240 but camera_info says 640x480");
+}
+
+TEST_F(ServiceBadRequests, DataShorterThanTheImage) {
+  v1::VerifyRequest r = base();
+  r.mutable_frame()->mutable_depth()->mutable_raw()->mutable_data()->resize(1000);
+  expect(r, grpc::INVALID_ARGUMENT, "frame.depth.raw.data");
+}
+
+TEST_F(ServiceBadRequests, UnknownEncoding) {
+  v1::VerifyRequest r = base();
+  r.mutable_frame()->mutable_depth()->mutable_raw()->set_encoding("bgr16");
+  expect(r, grpc::INVALID_ARGUMENT, "frame.depth.raw.encoding: unknown depth encoding 'bgr16'");
+  v1::VerifyRequest c = base();
+  c.mutable_frame()->mutable_color()->mutable_compressed()->set_format("webp");
+  expect(c, grpc::INVALID_ARGUMENT, "frame.color.compressed.format");
+}
+
+TEST_F(ServiceBadRequests, NanPose) {
+  v1::VerifyRequest r = base();
+  r.mutable_detections(0)->mutable_results(0)->mutable_transform()->set_t(1, std::nan(""));
+  expect(r, grpc::INVALID_ARGUMENT, "detections[0].results[0].transform.t: contains a non-finite value");
+  v1::VerifyRequest q = base();  // the ROS pose form, without the hvs transform
+  q.mutable_detections(0)->mutable_results(0)->clear_transform();
+  q.mutable_detections(0)->mutable_results(0)->mutable_pose()->mutable_pose()->mutable_orientation()->set_w(
+      std::nan(""));
+  expect(q, grpc::INVALID_ARGUMENT, "detections[0].results[0].pose.pose.orientation");
+}
+
+TEST_F(ServiceBadRequests, NonOrthonormalRotationAndNonUnitQuaternion) {
+  v1::VerifyRequest r = base();
+  auto* t = r.mutable_detections(0)->mutable_results(0)->mutable_transform();
+  for (int i = 0; i < 3; ++i) t->set_r(i, t->r(i) * 1.2);
+  expect(r, grpc::INVALID_ARGUMENT, "detections[0].results[0].transform.r: rotation is not orthonormal");
+  v1::VerifyRequest q = base();
+  q.mutable_detections(0)->mutable_results(0)->clear_transform();
+  auto* o = q.mutable_detections(0)->mutable_results(0)->mutable_pose()->mutable_pose()->mutable_orientation();
+  o->set_x(0), o->set_y(0), o->set_z(0), o->set_w(0);
+  expect(q, grpc::INVALID_ARGUMENT, "detections[0].results[0].pose.pose.orientation: not a unit quaternion");
+}
+
+TEST_F(ServiceBadRequests, UnknownModel) {
+  v1::VerifyRequest r = base();
+  r.mutable_detections(0)->mutable_results(0)->mutable_hypothesis()->set_class_id("obj_000099");
+  expect(r, grpc::NOT_FOUND, "detections[0].results[0].hypothesis.class_id: unknown model obj_000099");
+  v1::VerifyRequest s = base();
+  s.mutable_detections(0)->mutable_results(0)->mutable_hypothesis()->set_class_id("can");
+  expect(s, grpc::INVALID_ARGUMENT, "detections[0].results[0].hypothesis.class_id: 'can' is not a model id");
+}
+
+TEST_F(ServiceBadRequests, TooManyHypothesesAndNone) {
+  v1::VerifyRequest r = base();
+  for (int i = 0; i < 16; ++i) *r.add_detections() = r.detections(0);
+  expect(r, grpc::RESOURCE_EXHAUSTED, "detections: 17 hypotheses exceed the limit of 16");
+  v1::VerifyRequest e = base();
+  e.clear_detections();
+  expect(e, grpc::INVALID_ARGUMENT, "detections: no hypotheses");
+}
+
+TEST_F(ServiceBadRequests, TooManyPixelsAndOversizedMessage) {
+  v1::VerifyRequest r = base();  // 640 x 480 = 307,200 px fits 400,000; 800 x 600 does not
+  v1::CameraInfo* ci = r.mutable_frame()->mutable_camera_info();
+  ci->set_width(800), ci->set_height(600);
+  expect(r, grpc::RESOURCE_EXHAUSTED, "frame.camera_info: 800x600 exceeds the limit of 400000 px");
+  v1::VerifyRequest big = base();  // 5 MiB of colour bytes > the 4 MiB receive limit
+  big.mutable_frame()->mutable_color()->mutable_raw()->set_data(std::string(5 << 20, '\1'));
+  expect(big, grpc::RESOURCE_EXHAUSTED, "larger than max");
+}
+
+TEST_F(ServiceBadRequests, BadOptionsAndCamera) {
+  v1::VerifyRequest r = base();
+  r.mutable_options()->set_search("simulated_annealing");
+  expect(r, grpc::INVALID_ARGUMENT, "options.search: unknown search");
+  v1::VerifyRequest k = base();
+  k.mutable_frame()->mutable_camera_info()->set_k(1, 3.0);
+  expect(k, grpc::INVALID_ARGUMENT, "frame.camera_info.k: must be [fx 0 cx; 0 fy cy; 0 0 1]");
+  v1::VerifyRequest d = base();
+  d.mutable_frame()->mutable_camera_info()->set_d(0, 0.1);
+  expect(d, grpc::INVALID_ARGUMENT, "frame.camera_info.d: non-zero distortion");
+  v1::VerifyRequest png = base();
+  png.mutable_frame()->mutable_depth()->mutable_compressed()->set_format("png");
+  png.mutable_frame()->mutable_depth()->mutable_compressed()->set_data("\x89PNG\r\n\x1a\n garbage");
+  expect(png, grpc::INVALID_ARGUMENT, "frame.depth.compressed.data");
+}
+
+// ---- streaming ----------------------------------------------------------------------------------------------
+
+TEST(ServiceStream, HundredFramesInOrderNoneLost) {
+  const fs::path dir = temp_dir("svc_stream");
+  auto srv = ServerProcess::start("--models " + kDemo + "/models --backend gpu --access-log ''", dir, "stream");
+  ASSERT_TRUE(srv->serving()) << srv->log();
+  auto stub = stub_for(srv->address());
+  v1::VerifyRequest frame = demo_request("none");
+  // (a) A site that waits for each result: every frame verified, in order, nothing skipped.
+  {
+    grpc::ClientContext ctx;
+    auto s = stub->VerifyStream(&ctx);
+    for (int i = 0; i < 100; ++i) {
+      frame.mutable_frame()->mutable_header()->set_frame_id("f" + std::to_string(i));
+      ASSERT_TRUE(s->Write(frame));
+      v1::StreamResult r;
+      ASSERT_TRUE(s->Read(&r));
+      EXPECT_EQ(r.frame_id(), "f" + std::to_string(i));
+      EXPECT_EQ(r.sequence(), static_cast<uint64_t>(i));
+      EXPECT_EQ(r.skipped_frame_ids_size(), 0);
+      EXPECT_EQ(r.error_code(), 0) << r.error_message();
+      EXPECT_EQ(r.response().verifications_size(), 11);
+    }
+    s->WritesDone();
+    v1::StreamResult extra;
+    EXPECT_FALSE(s->Read(&extra));
+    const grpc::Status st = s->Finish();
+    EXPECT_TRUE(st.ok()) << st.error_message();
+  }
+  // (b) A site faster than the server (scene search, frames sent back to back): the server skips frames and
+  // reports them; every frame is either verified or reported, once, in order; the last one is verified.
+  {
+    v1::VerifyRequest slow = demo_request("exhaustive");
+    grpc::ClientContext ctx;
+    auto s = stub->VerifyStream(&ctx);
+    std::thread writer([&] {
+      for (int i = 0; i < 100; ++i) {
+        slow.mutable_frame()->mutable_header()->set_frame_id("g" + std::to_string(i));
+        if (!s->Write(slow)) break;
+      }
+      s->WritesDone();
+    });
+    std::vector<std::string> seen;
+    int verified = 0, skipped = 0;
+    uint64_t last_seq = 0;
+    v1::StreamResult r;
+    while (s->Read(&r)) {
+      for (const auto& id : r.skipped_frame_ids()) seen.push_back(id), ++skipped;
+      seen.push_back(r.frame_id());
+      ++verified;
+      EXPECT_TRUE(verified == 1 || r.sequence() > last_seq);
+      last_seq = r.sequence();
+      EXPECT_EQ(r.error_code(), 0) << r.error_message();
+    }
+    writer.join();
+    EXPECT_TRUE(s->Finish().ok());
+    ASSERT_EQ(seen.size(), 100u);
+    for (int i = 0; i < 100; ++i) EXPECT_EQ(seen[i], "g" + std::to_string(i));
+    EXPECT_GT(skipped, 0);
+    EXPECT_EQ(last_seq, 99u);
+    std::printf("fast site: %d verified, %d skipped\n", verified, skipped);
+  }
+  EXPECT_EQ(srv->stop(), 0);
+  fs::remove_all(dir);
+}
+
+// ---- laser scans against a known world --------------------------------------------------------------------
+
+/// Axis-aligned box [lo, hi] [m].
+struct Box {
+  Eigen::Vector3d lo, hi;
+};
+
+/// Ray p + s d against a box: the entry (outside) or exit (inside) distance, +inf when missed.
+double ray_box(const Eigen::Vector3d& p, const Eigen::Vector3d& d, const Box& b, bool inside) {
+  double t0 = -1e30, t1 = 1e30;
+  for (int a = 0; a < 3; ++a) {
+    if (std::abs(d[a]) < 1e-12) {
+      if (p[a] < b.lo[a] || p[a] > b.hi[a]) return INFINITY;
+      continue;
+    }
+    double ta = (b.lo[a] - p[a]) / d[a], tb = (b.hi[a] - p[a]) / d[a];
+    if (ta > tb) std::swap(ta, tb);
+    t0 = std::max(t0, ta), t1 = std::min(t1, tb);
+  }
+  if (t0 > t1) return INFINITY;
+  if (inside) return t1 > 0 ? t1 : INFINITY;
+  return t0 > 0 ? t0 : INFINITY;
+}
+
+/// The room (10 x 8 x 3 m, walls facing in) as a BOP PLY in millimetres.
+std::string room_ply(const Box& room) {
+  std::vector<Eigen::Vector3d> v;
+  for (int i = 0; i < 8; ++i)
+    v.emplace_back(i & 1 ? room.hi.x() : room.lo.x(), i & 2 ? room.hi.y() : room.lo.y(), i & 4 ? room.hi.z() : room.lo.z());
+  const int f[12][3] = {{0, 1, 3}, {0, 3, 2}, {4, 6, 7}, {4, 7, 5}, {0, 4, 5}, {0, 5, 1},
+                        {2, 3, 7}, {2, 7, 6}, {0, 2, 6}, {0, 6, 4}, {1, 5, 7}, {1, 7, 3}};
+  std::ostringstream o;
+  o << "ply\nformat ascii 1.0\nelement vertex 8\nproperty float x\nproperty float y\nproperty float z\n"
+       "element face 12\nproperty list uchar int vertex_indices\nend_header\n";
+  for (const auto& p : v) o << p.x() * 1000 << " " << p.y() * 1000 << " " << p.z() * 1000 << "\n";
+  for (const auto& t : f) o << "3 " << t[0] << " " << t[1] << " " << t[2] << "\n";
+  return o.str();
+}
+
+TEST(ServiceScan, FiftyScansLabelledAndNewObjectsFound) {
+  const fs::path dir = temp_dir("svc_scan");
+  fs::create_directories(dir / "models");
+  auto srv = ServerProcess::start("--models " + (dir / "models").string() + " --backend cpu --access-log ''", dir,
+                                  "scan");
+  ASSERT_TRUE(srv->serving()) << srv->log();
+  auto stub = stub_for(srv->address());
+  // The world arrives by upload, as a site would send it.
+  const Box room{{0, 0, 0}, {10, 8, 3}};
+  const std::string ply = room_ply(room);
+  {
+    grpc::ClientContext ctx;
+    v1::ModelInfo info;
+    auto w = stub->UploadModel(&ctx, &info);
+    v1::ModelChunk c;
+    c.mutable_header()->set_class_id("900");
+    c.mutable_header()->set_format("ply");
+    c.mutable_header()->set_total_bytes(ply.size());
+    c.mutable_header()->set_sha256(sha256_hex(ply));
+    ASSERT_TRUE(w->Write(c));
+    v1::ModelChunk d;
+    d.set_data(ply);
+    ASSERT_TRUE(w->Write(d));
+    w->WritesDone();
+    const grpc::Status st = w->Finish();
+    ASSERT_TRUE(st.ok()) << st.error_message();
+    EXPECT_EQ(info.triangles(), 12u);
+    EXPECT_EQ(info.sha256(), sha256_hex(ply));
+  }
+  // Two new objects on the floor, not in the world model.
+  const std::vector<Box> objects = {{{3.0, 2.0, 0.0}, {3.6, 2.5, 0.8}}, {{6.5, 5.0, 0.0}, {7.0, 5.4, 1.2}}};
+  grpc::ClientContext ctx;
+  auto s = stub->ScanStream(&ctx);
+  const int kScans = 50, kAz = 360, kEl = 90;  // 32,400 rays per scan
+  std::vector<std::vector<int>> truth(kScans);
+  std::thread writer([&] {
+    for (int k = 0; k < kScans; ++k) {
+      const Eigen::Vector3d sensor(1.5 + 0.12 * k, 4.0 + 0.5 * std::sin(0.2 * k), 0.5);
+      std::vector<Eigen::Vector3f> pts;
+      for (int i = 0; i < kAz; ++i)
+        for (int j = 0; j < kEl; ++j) {
+          const double az = 2 * M_PI * i / kAz, el = -0.6 + 1.0 * j / (kEl - 1);
+          const Eigen::Vector3d d(std::cos(el) * std::cos(az), std::cos(el) * std::sin(az), std::sin(el));
+          double best = ray_box(sensor, d, room, true);
+          int label = 0;
+          for (const Box& b : objects)
+            if (double t = ray_box(sensor, d, b, false); t < best) best = t, label = 1;
+          pts.push_back((sensor + best * d).cast<float>());
+          // A point on an object counts as new when it is clear of the floor (the threshold is 5 cm).
+          truth[k].push_back(label && (sensor + best * d).z() > 0.06 ? 1 : (label ? -1 : 0));
+        }
+      v1::ScanRequest r;
+      r.set_scan_id("scan" + std::to_string(k));
+      if (k == 0) r.set_world_class_id("900");
+      to_proto(pts, r.mutable_cloud());
+      to_proto(Pose{Eigen::Matrix3d::Identity(), sensor}, r.mutable_sensor_pose());
+      r.set_cluster_tolerance_m(0.3);
+      r.set_min_cluster_points(20);
+      if (!s->Write(r)) break;
+    }
+    s->WritesDone();
+  });
+  int responses = 0;
+  int cluster_hist[5] = {0, 0, 0, 0, 0};
+  v1::ScanResponse res;
+  while (s->Read(&res)) {
+    const int k = responses++;
+    ASSERT_EQ(res.error_code(), 0) << res.error_message();
+    ASSERT_EQ(res.labels().size(), static_cast<size_t>(kAz * kEl));
+    EXPECT_EQ(res.scan_id(), "scan" + std::to_string(k));
+    int wrong = 0, new_truth = 0;
+    for (size_t i = 0; i < res.labels().size(); ++i) {
+      const int want = truth[k][i];
+      if (want < 0) continue;  // object points within 6 cm of the floor may go either way
+      new_truth += want;
+      wrong += (res.labels()[i] == 1) != (want == 1);
+    }
+    EXPECT_EQ(wrong, 0) << "scan " << k;
+    EXPECT_GT(new_truth, 100);
+    // Every cluster lies on one of the objects (one object may show as two clusters where the other hides
+    // its middle), and each object is found in every scan.
+    std::vector<int> found(objects.size(), 0);
+    for (const v1::PointCluster& c : res.clusters()) {
+      const Eigen::Vector3d m(c.centroid().x(), c.centroid().y(), c.centroid().z());
+      int on = -1;
+      for (size_t b = 0; b < objects.size(); ++b)
+        if ((m.array() >= objects[b].lo.array() - 0.05).all() && (m.array() <= objects[b].hi.array() + 0.05).all())
+          on = static_cast<int>(b);
+      EXPECT_GE(on, 0) << "scan " << k << ": a cluster at " << m.transpose() << " is on no object";
+      if (on >= 0) ++found[on];
+    }
+    EXPECT_GE(found[0], 1) << "scan " << k;
+    EXPECT_GE(found[1], 1) << "scan " << k;
+    ++cluster_hist[std::min<int>(res.clusters_size(), 4)];
+  }
+  writer.join();
+  EXPECT_TRUE(s->Finish().ok());
+  EXPECT_EQ(responses, kScans);
+  std::printf("scans with 2 / 3 / 4+ clusters: %d / %d / %d\n", cluster_hist[2], cluster_hist[3], cluster_hist[4]);
+  EXPECT_EQ(srv->stop(), 0) << srv->log();
+  fs::remove_all(dir);
+}
+
+// ---- security -------------------------------------------------------------------------------------------------
+
+TEST(ServiceSecurity, TokenAndTls) {
+  const fs::path dir = temp_dir("svc_sec");
+  const std::string cert = (dir / "cert.pem").string(), key = (dir / "key.pem").string();
+  const CliRun gen = run_command("openssl req -x509 -newkey rsa:2048 -nodes -days 1 -subj /CN=localhost -addext "
+                                 "'subjectAltName=DNS:localhost,IP:127.0.0.1' -keyout " + key + " -out " + cert);
+  ASSERT_EQ(gen.code, 0) << gen.output;
+  std::ofstream(dir / "token") << "s3cret-token-123\n";
+  const std::string models = " --models " + kDemo + "/models --backend cpu --token-file " + (dir / "token").string();
+  // Plaintext with a token.
+  auto plain = ServerProcess::start(models, dir, "plain");
+  ASSERT_TRUE(plain->serving()) << plain->log();
+  v1::ListModelsResponse lm;
+  EXPECT_EQ(call_list(*stub_for(plain->address()), &lm).error_code(), grpc::UNAUTHENTICATED);
+  ChannelOptions wrong;
+  wrong.token = "s3cret-token-124";
+  EXPECT_EQ(call_list(*stub_for(plain->address(), wrong), &lm, wrong).error_code(), grpc::UNAUTHENTICATED);
+  ChannelOptions right;
+  right.token = "s3cret-token-123";
+  EXPECT_TRUE(call_list(*stub_for(plain->address(), right), &lm, right).ok());
+  EXPECT_EQ(lm.models_size(), 4);
+  v1::VerifyResponse vr;  // every method, not only ListModels
+  EXPECT_EQ(call_verify(*stub_for(plain->address()), demo_request("none"), &vr).error_code(), grpc::UNAUTHENTICATED);
+  EXPECT_EQ(plain->stop(), 0);
+  // TLS with a token.
+  auto tls = ServerProcess::start(models + " --tls-cert " + cert + " --tls-key " + key, dir, "tls");
+  ASSERT_TRUE(tls->serving()) << tls->log();
+  ChannelOptions secure = right;
+  secure.tls_ca_pem = read_text(cert);
+  auto s1 = stub_for(tls->address(), secure);
+  lm.Clear();
+  const grpc::Status ok = call_list(*s1, &lm, secure);
+  EXPECT_TRUE(ok.ok()) << ok.error_message();
+  EXPECT_EQ(lm.models_size(), 4);
+  v1::VerifyResponse res;
+  EXPECT_TRUE(call_verify(*s1, demo_request("none"), &res, 120, secure).ok());
+  ChannelOptions secure_no_token;
+  secure_no_token.tls_ca_pem = secure.tls_ca_pem;
+  EXPECT_EQ(call_list(*stub_for(tls->address(), secure_no_token), &lm, secure_no_token).error_code(),
+            grpc::UNAUTHENTICATED);
+  // Plaintext to the TLS server fails.
+  const grpc::Status pt = call_list(*stub_for(tls->address(), right), &lm, right);
+  EXPECT_FALSE(pt.ok());
+  EXPECT_EQ(pt.error_code(), grpc::UNAVAILABLE) << pt.error_message();
+  EXPECT_EQ(tls->stop(), 0) << tls->log();
+  fs::remove_all(dir);
+}
+
+// ---- scale-out: three servers, one killed halfway -----------------------------------------------------------
+
+TEST(ServiceScaleOut, TwoThousandRequestsOverThreeServersOneKilled) {
+  const fs::path dir = temp_dir("svc_scale");
+  std::vector<std::unique_ptr<ServerProcess>> servers;
+  for (int i = 0; i < 3; ++i) {
+    servers.push_back(ServerProcess::start("--models " + kDemo + "/models --backend cpu --access-log " +
+                                               (dir / ("access" + std::to_string(i) + ".log")).string(),
+                                           dir, "s" + std::to_string(i)));
+    ASSERT_TRUE(servers.back()->serving()) << servers.back()->log();
+  }
+  ChannelOptions o;
+  o.target = "ipv4:" + servers[0]->address() + "," + servers[1]->address() + "," + servers[2]->address();
+  auto channel = make_channel(o);
+  // A small frame (the demo at a quarter of the size: 160 x 120) so that 2,000 calls stay quick.
+  v1::ScorePoseRequest req;
+  {
+    auto ds = open_bop_dataset(kDemo);
+    ASSERT_TRUE(ds.ok());
+    auto frame = load_bop_frame(*ds, 1, 1);
+    ASSERT_TRUE(frame.ok());
+    Frame small;
+    small.camera = Camera{frame->camera.fx / 4, frame->camera.fy / 4, (frame->camera.cx - 1.5) / 4,
+                          (frame->camera.cy - 1.5) / 4, 160, 120};
+    small.depth = DepthImage(160, 120);
+    for (int v = 0; v < 120; ++v)
+      for (int u = 0; u < 160; ++u) small.depth.at(u, v) = frame->depth.at(4 * u + 1, 4 * v + 1);
+    ASSERT_TRUE(to_proto(small, "small", {}, req.mutable_frame()).ok());
+    auto rows = read_bop_results(kDemo + "/hypotheses.csv");
+    ASSERT_TRUE(rows.ok());
+    req.set_class_id(std::to_string(rows->rows[1].hypothesis.model_id));
+    to_proto(rows->rows[1].hypothesis.T_cam_model, req.mutable_transform());
+  }
+  constexpr int kTotal = 2000, kThreads = 8;
+  std::atomic<int> next{0}, ok{0}, failed{0}, retried{0};
+  std::atomic<bool> killed{false};
+  std::mutex err_mutex;
+  std::string first_error;
+  std::vector<std::thread> threads;
+  for (int t = 0; t < kThreads; ++t)
+    threads.emplace_back([&] {
+      auto stub = v1::HypothesisVerifier::NewStub(channel);
+      for (int i = next++; i < kTotal; i = next++) {
+        if (i == kTotal / 2 && !killed.exchange(true)) servers[1]->stop(SIGKILL, 10);
+        grpc::Status st;
+        for (int attempt = 0; attempt < 6; ++attempt) {  // what `hvs client` does beyond gRPC's retries
+          grpc::ClientContext ctx;
+          prepare_context(ctx, o, 30, "r" + std::to_string(i));
+          v1::ScorePoseResponse res;
+          st = stub->ScorePose(&ctx, req, &res);
+          if (st.ok() && res.verification().cues().rendered_px() == 0) st = grpc::Status(grpc::INTERNAL, "empty");
+          if (st.error_code() != grpc::UNAVAILABLE) break;
+          ++retried;
+          std::this_thread::sleep_for(std::chrono::milliseconds(50 << attempt));
+        }
+        if (st.ok()) {
+          ++ok;
+        } else {
+          ++failed;
+          std::lock_guard lock(err_mutex);
+          if (first_error.empty()) first_error = st.error_message();
+        }
+      }
+    });
+  for (auto& t : threads) t.join();
+  EXPECT_EQ(ok, kTotal) << first_error;
+  EXPECT_EQ(failed, 0) << first_error;
+  // Every server took a share; the survivors answered the second half.
+  std::vector<int> lines;
+  for (int i = 0; i < 3; ++i) {
+    std::ifstream in(dir / ("access" + std::to_string(i) + ".log"));
+    int n = 0;
+    std::string l;
+    while (std::getline(in, l)) n += l.find("\"ScorePose\"") != std::string::npos;
+    lines.push_back(n);
+  }
+  std::printf("served: %d %d %d (server 1 killed after request %d), %d application-level retries\n", lines[0],
+              lines[1], lines[2], kTotal / 2, retried.load());
+  EXPECT_GT(lines[1], 0);
+  EXPECT_GT(lines[0] + lines[2], kTotal / 2);
+  EXPECT_EQ(servers[0]->stop(), 0);
+  EXPECT_EQ(servers[2]->stop(), 0);
+  fs::remove_all(dir);
+}
+
+// ---- drain ---------------------------------------------------------------------------------------------------
+
+TEST(ServiceDrain, SigtermFinishesInFlightRefusesNewExitsZero) {
+  const fs::path dir = temp_dir("svc_drain");
+  auto srv = ServerProcess::start("--models " + kDemo + "/models --backend gpu --access-log ''", dir, "drain");
+  ASSERT_TRUE(srv->serving()) << srv->log();
+  const std::string address = srv->address();
+  v1::VerifyRequest req = demo_request("exhaustive");
+  constexpr int kCalls = 6;
+  std::atomic<int> ok{0}, started{0};
+  std::vector<std::thread> calls;
+  auto shared = stub_for(address);  // connected before the calls start
+  v1::ListModelsResponse lm;
+  ASSERT_TRUE(call_list(*shared, &lm).ok());
+  for (int i = 0; i < kCalls; ++i)
+    calls.emplace_back([&] {
+      v1::VerifyResponse res;
+      ++started;
+      const grpc::Status st = call_verify(*shared, req, &res);
+      if (st.ok() && res.verifications_size() == 11) ++ok;
+      else std::printf("in-flight call: %d %s\n", st.error_code(), st.error_message().c_str());
+    });
+  while (started < kCalls) std::this_thread::sleep_for(std::chrono::milliseconds(5));
+  std::this_thread::sleep_for(std::chrono::milliseconds(300));  // all sent, most still queued for the device
+  kill(srv->pid(), SIGTERM);
+  std::this_thread::sleep_for(std::chrono::milliseconds(100));
+  v1::VerifyResponse late;
+  const grpc::Status refused = call_verify(*stub_for(address), req, &late, 10);
+  for (auto& t : calls) t.join();
+  EXPECT_EQ(ok, kCalls);
+  EXPECT_FALSE(refused.ok());
+  EXPECT_EQ(refused.error_code(), grpc::UNAVAILABLE) << refused.error_message();
+  EXPECT_EQ(srv->stop(SIGTERM), 0) << srv->log();
+  EXPECT_THAT(srv->log(), HasSubstr("draining"));
+  fs::remove_all(dir);
+}
+
+// ---- metrics, models ----------------------------------------------------------------------------------------
+
+std::string http_get(int port, const std::string& path) {
+  const int fd = socket(AF_INET, SOCK_STREAM, 0);
+  sockaddr_in a{};
+  a.sin_family = AF_INET;
+  a.sin_port = htons(static_cast<uint16_t>(port));
+  inet_pton(AF_INET, "127.0.0.1", &a.sin_addr);
+  if (connect(fd, reinterpret_cast<sockaddr*>(&a), sizeof a) != 0) return close(fd), "";
+  const std::string req = "GET " + path + " HTTP/1.1\r\nHost: x\r\n\r\n";
+  (void)!write(fd, req.data(), req.size());
+  std::string out;
+  char buf[4096];
+  ssize_t n;
+  while ((n = read(fd, buf, sizeof buf)) > 0) out.append(buf, static_cast<size_t>(n));
+  close(fd);
+  return out;
+}
+
+TEST(ServiceMetricsAndModels, PrometheusCountsAndUploadReplacesAModel) {
+  const fs::path dir = temp_dir("svc_metrics");
+  fs::create_directories(dir / "models");
+  for (const auto& e : fs::directory_iterator(kDemo + "/models")) fs::copy_file(e.path(), dir / "models" / e.path().filename());
+  // The metrics port: pick a free one by binding port 0 first.
+  int mport = 0;
+  {
+    const int fd = socket(AF_INET, SOCK_STREAM, 0);
+    sockaddr_in a{};
+    a.sin_family = AF_INET;
+    a.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+    ASSERT_EQ(bind(fd, reinterpret_cast<sockaddr*>(&a), sizeof a), 0);
+    socklen_t len = sizeof a;
+    getsockname(fd, reinterpret_cast<sockaddr*>(&a), &len);
+    mport = ntohs(a.sin_port);
+    close(fd);
+  }
+  auto srv = ServerProcess::start("--models " + (dir / "models").string() + " --backend cpu --metrics 127.0.0.1:" +
+                                      std::to_string(mport) + " --access-log " + (dir / "access.log").string(),
+                                  dir, "metrics");
+  ASSERT_TRUE(srv->serving()) << srv->log();
+  auto stub = stub_for(srv->address());
+  v1::VerifyResponse res;
+  ASSERT_TRUE(call_verify(*stub, demo_request("none"), &res).ok());
+  v1::VerifyRequest bad = demo_request("none");
+  bad.mutable_detections(0)->mutable_results(0)->mutable_hypothesis()->set_class_id("77");
+  EXPECT_EQ(call_verify(*stub, bad, &res).error_code(), grpc::NOT_FOUND);
+  const std::string m = http_get(mport, "/metrics");
+  EXPECT_THAT(m, HasSubstr("HTTP/1.1 200"));
+  EXPECT_THAT(m, HasSubstr("text/plain; version=0.0.4"));
+  EXPECT_THAT(m, HasSubstr("hvs_rpc_requests_total{code=\"OK\",method=\"Verify\"} 1"));
+  EXPECT_THAT(m, HasSubstr("hvs_rpc_requests_total{code=\"NOT_FOUND\",method=\"Verify\"} 1"));
+  EXPECT_THAT(m, HasSubstr("hvs_rpc_latency_seconds_count{method=\"Verify\"} 2"));
+  EXPECT_THAT(m, HasSubstr("hvs_batch_hypotheses_count 1"));
+  EXPECT_THAT(m, HasSubstr("hvs_queue_depth 0"));
+  EXPECT_THAT(m, HasSubstr("hvs_models 4"));
+  EXPECT_THAT(http_get(mport, "/nothing"), HasSubstr("404"));
+  // The access log: one JSON line per RPC.
+  {
+    std::ifstream in(dir / "access.log");
+    std::string l;
+    int n = 0;
+    while (std::getline(in, l)) {
+      ++n;
+      EXPECT_EQ(l.front(), '{');
+      EXPECT_THAT(l, HasSubstr("\"method\":\"Verify\""));
+    }
+    EXPECT_EQ(n, 2);
+  }
+  // Upload: a malformed file is refused and changes nothing; a good one replaces obj 2 (as obj 3's mesh).
+  v1::ListModelsResponse before;
+  ASSERT_TRUE(call_list(*stub, &before).ok());
+  auto upload = [&](const std::string& id, const std::string& format, const std::string& bytes, v1::ModelInfo* info) {
+    grpc::ClientContext ctx;
+    auto w = stub->UploadModel(&ctx, info);
+    v1::ModelChunk c;
+    c.mutable_header()->set_class_id(id);
+    c.mutable_header()->set_format(format);
+    c.mutable_header()->set_total_bytes(bytes.size());
+    w->Write(c);
+    for (size_t off = 0; off < bytes.size(); off += 65536) {
+      v1::ModelChunk d;
+      d.set_data(bytes.substr(off, 65536));
+      w->Write(d);
+    }
+    w->WritesDone();
+    return w->Finish();
+  };
+  v1::ModelInfo info;
+  const grpc::Status broken = upload("2", "glb", "glTF\x02\0\0\0 this is not a glb", &info);
+  EXPECT_EQ(broken.error_code(), grpc::INVALID_ARGUMENT);
+  EXPECT_THAT(broken.error_message(), HasSubstr("data:"));
+  v1::ListModelsResponse same;
+  ASSERT_TRUE(call_list(*stub, &same).ok());
+  EXPECT_EQ(same.DebugString(), before.DebugString());
+  const std::string glb3 = read_text(kDemo + "/models/obj_000003.glb");
+  ASSERT_TRUE(upload("obj_000002", "glb", glb3, &info).ok());
+  EXPECT_EQ(info.sha256(), sha256_hex(glb3));
+  v1::ListModelsResponse after;
+  ASSERT_TRUE(call_list(*stub, &after).ok());
+  ASSERT_EQ(after.models_size(), 4);
+  EXPECT_EQ(after.models(1).class_id(), "obj_000002");
+  EXPECT_EQ(after.models(1).sha256(), sha256_hex(glb3));
+  EXPECT_EQ(after.models(2).sha256(), sha256_hex(glb3));
+  EXPECT_EQ(sha256_hex(read_text(dir / "models" / "obj_000002.glb")), sha256_hex(glb3));
+  // Verification uses the new set right away (the engine is rebuilt for it).
+  ASSERT_TRUE(call_verify(*stub, demo_request("none"), &res).ok());
+  EXPECT_EQ(res.verifications_size(), 11);
+  EXPECT_EQ(srv->stop(), 0) << srv->log();
+  fs::remove_all(dir);
+}
+
+}  // namespace
+}  // namespace hvs::test
