@@ -6,3 +6,9 @@ foreach(target fuzz_gltf fuzz_ply fuzz_pcd fuzz_bop_json fuzz_bop_csv fuzz_png)
   target_link_libraries(${target} PRIVATE hvs::core hvs::warnings)
   target_link_options(${target} PRIVATE -fsanitize=fuzzer)
 endforeach()
+
+# The service's request conversion (server/convert.cpp): protobuf messages, no gRPC, no Vulkan.
+add_executable(fuzz_convert fuzz_convert.cpp)
+target_include_directories(fuzz_convert PRIVATE ${PROJECT_SOURCE_DIR})
+target_link_libraries(fuzz_convert PRIVATE hvs_convert hvs::warnings)
+target_link_options(fuzz_convert PRIVATE -fsanitize=fuzzer)

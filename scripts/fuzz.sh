@@ -12,7 +12,7 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 SECONDS_PER_TARGET=${1:-30}
 BUILD_DIR=${FUZZ_BUILD_DIR:-build-fuzz}
-ALL_TARGETS="fuzz_gltf fuzz_ply fuzz_pcd fuzz_bop_json fuzz_bop_csv fuzz_png"
+ALL_TARGETS="fuzz_gltf fuzz_ply fuzz_pcd fuzz_bop_json fuzz_bop_csv fuzz_png fuzz_convert"
 TARGETS=${FUZZ_TARGETS:-$ALL_TARGETS}
 locked() { if [ -n "${HVS_LOCK:-}" ]; then flock "$HVS_LOCK" "$@"; else "$@"; fi; }
 
@@ -24,7 +24,7 @@ DATA=$(cmake -L -N "$BUILD_DIR" | sed -n 's/^HVS_SHARED_DATA:PATH=//p')
 rm -rf "$BUILD_DIR/seeds"
 if [ -d "$DATA" ]; then python3 fuzz/make_seeds.py "$DATA" "$BUILD_DIR/seeds"; else echo "fuzz: no shared data at $DATA; hand-made seeds only" >&2; fi
 
-declare -A DICT=([fuzz_gltf]=gltf [fuzz_ply]=ply [fuzz_pcd]=pcd [fuzz_bop_json]=bop_json [fuzz_bop_csv]=bop_csv [fuzz_png]=png)
+declare -A DICT=([fuzz_gltf]=gltf [fuzz_ply]=ply [fuzz_pcd]=pcd [fuzz_bop_json]=bop_json [fuzz_bop_csv]=bop_csv [fuzz_png]=png [fuzz_convert]=convert)
 # -close_fd_mask=2: the decoders' own chatter on stderr (libpng) is dropped; sanitizer reports still reach the log.
 COMMON=(-rss_limit_mb=2048 -timeout=10 -print_final_stats=1 -close_fd_mask=2)
 # UBSan findings abort (the targets are built with -fno-sanitize-recover=undefined); print a stack for them.

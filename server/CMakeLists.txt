@@ -1,21 +1,22 @@
 # server/: the network service (`hvs serve`), its clients (`hvs client`) and what they share.
+# hvs_convert: the one translation unit between protobuf and core types (also fuzzed: fuzz/fuzz_convert.cpp).
+add_library(hvs_convert STATIC convert.cpp)
+target_include_directories(hvs_convert PUBLIC ${PROJECT_SOURCE_DIR})
+target_link_libraries(hvs_convert PUBLIC hvs::core hvs::proto_messages PRIVATE hvs::warnings opencv_core opencv_imgcodecs)
+add_library(hvs::convert ALIAS hvs_convert)
+if(HVS_FUZZ)
+  # Without Vulkan: verdicts and evidence parameters (plain C++) are all of verify/ and render/ it needs.
+  target_sources(hvs_convert PRIVATE ${PROJECT_SOURCE_DIR}/verify/verdict.cpp ${PROJECT_SOURCE_DIR}/render/evidence.cpp)
+  return()
+endif()
+target_link_libraries(hvs_convert PUBLIC hvs::verify)
+
 # hvs_http: a small HTTP/1.1 server and Prometheus metrics (no gRPC): the metrics port and the web view.
 add_library(hvs_http STATIC http_server.cpp metrics.cpp)
 target_include_directories(hvs_http PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(hvs_http PUBLIC hvs::core Threads::Threads PRIVATE hvs::warnings)
 add_library(hvs::http ALIAS hvs_http)
 
-# hvs_convert: the one translation unit between protobuf and core types (also fuzzed: fuzz/fuzz_convert.cpp).
-add_library(hvs_convert STATIC convert.cpp)
-target_include_directories(hvs_convert PUBLIC ${PROJECT_SOURCE_DIR})
-target_link_libraries(hvs_convert PUBLIC hvs::core hvs::proto_messages PRIVATE hvs::warnings opencv_core opencv_imgcodecs)
-if(HVS_FUZZ)
-  # Without Vulkan: the verdict names (verify/verdict.cpp) are the only verify/ code conversion needs.
-  target_sources(hvs_convert PRIVATE ${PROJECT_SOURCE_DIR}/verify/verdict.cpp)
-  return()
-endif()
-target_link_libraries(hvs_convert PUBLIC hvs::verify)
-add_library(hvs::convert ALIAS hvs_convert)
 
 find_package(OpenSSL REQUIRED)
 add_library(hvs_server STATIC model_store.cpp scheduler.cpp service.cpp client.cpp cmd_serve.cpp cmd_client.cpp)

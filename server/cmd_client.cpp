@@ -40,7 +40,7 @@ Result<ChannelOptions> channel_options(const ClientCommandArgs& a) {
     auto t = read_file(a.token_file, "--token-file");
     if (!t) return t.error();
     std::string s = t->substr(0, t->find('\n'));
-    while (!s.empty() && (s.back() == '\r' || s.back() == ' ')) s.pop_back();
+    while (!s.empty() && (s.back() == '\r' || s.back() == ' ' || s.back() == '\t')) s.pop_back();
     if (s.empty()) return Error{"--token-file " + a.token_file + ": the first line (the token) is empty"};
     o.token = s;
   }

@@ -11,6 +11,7 @@
 
 #include "server/commands.hpp"
 #include "server/http_server.hpp"
+#include "hvs/v1/verifier.pb.h"
 #include "server/service.hpp"
 
 namespace hvs::server {
@@ -38,6 +39,9 @@ constexpr const char* kServiceName = "hvs.v1.HypothesisVerifier";
 }  // namespace
 
 int run_serve(const ServeCommandArgs& a) {
+  // verifier.pb.cc holds only the service's file descriptor, which server reflection serves; nothing else
+  // references it, so without this the linker would drop it from the static hvs_proto library.
+  [[maybe_unused]] static const void* volatile keep_descriptor = &descriptor_table_hvs_2fv1_2fverifier_2eproto;
   auto fail = [](const std::string& m) {
     std::fprintf(stderr, "hvs serve: %s\n", m.c_str());
     return 2;

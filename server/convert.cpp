@@ -104,7 +104,7 @@ Checked<DepthImage> depth_of(const v1::ImageData& d, double unit_m, const Reques
     if (c.data().empty()) return bad(f + ".compressed.data", "empty");
     ImageLimits il;
     il.max_pixels = static_cast<uint64_t>(limits.max_pixels);
-    auto img = decode_depth_image(c.data(), unit_m * 1000.0, f + ".compressed.data", il);
+    auto img = decode_depth_image(c.data(), unit_m * 1000.0, "the image", il);
     if (!img) {
       const bool too_big = img.message().find("exceeds") != std::string::npos ||
                            img.message().find("larger") != std::string::npos;
@@ -151,7 +151,7 @@ Checked<ColorImage> color_of(const v1::ImageData& d, const RequestLimits& limits
     if (c.data().empty()) return bad(f + ".compressed.data", "empty");
     ImageLimits il;
     il.max_pixels = static_cast<uint64_t>(limits.max_pixels);
-    auto img = decode_color_image(c.data(), f + ".compressed.data", il);
+    auto img = decode_color_image(c.data(), "the image", il);
     if (!img) return bad(f + ".compressed.data", img.message());
     return std::move(*img);
   }
@@ -199,7 +199,7 @@ Checked<VerifyOptionsIn> options_of(const v1::VerifyOptions& o, const std::strin
       return bad(f + ".search", "unknown search '" + o.search() + "' (exhaustive, greedy, ga or none)");
     in.search = s;
   }
-  if (o.pixel_stride() < 0 || o.pixel_stride() > 64) return bad(f + ".pixel_stride", "must be in [0, 64]");
+  if (o.pixel_stride() < 0 || o.pixel_stride() > 8) return bad(f + ".pixel_stride", "must be in [0, 8] (0 = 1)");
   in.pixel_stride = o.pixel_stride() == 0 ? 1 : o.pixel_stride();
   if (!std::isfinite(o.clutter_weight()) || o.clutter_weight() < 0)
     return bad(f + ".clutter_weight", "must be finite and >= 0");
@@ -368,7 +368,7 @@ Checked<ScorePoseInput> score_pose_input_of(const v1::ScorePoseRequest& r, const
   } else {
     return bad("pose", "missing (set transform or pose)");
   }
-  if (r.pixel_stride() < 0 || r.pixel_stride() > 64) return bad("pixel_stride", "must be in [0, 64]");
+  if (r.pixel_stride() < 0 || r.pixel_stride() > 8) return bad("pixel_stride", "must be in [0, 8] (0 = 1)");
   in.pixel_stride = r.pixel_stride() == 0 ? 1 : r.pixel_stride();
   if (!r.has_frame()) return bad("frame", "missing");
   auto frame = frame_of(r.frame(), limits);

@@ -6,3 +6,9 @@ hvs_add_test(test_service SOURCES server/test_service.cpp LIBS GTest::gmock hvs:
 add_dependencies(test_service hvs)
 target_compile_definitions(test_service PRIVATE HVS_CLI="$<TARGET_FILE:hvs>")
 set_tests_properties(${test_service_TESTS} PROPERTIES RUN_SERIAL TRUE)
+# The Python client (clients/python) against real servers: Debian's python3-grpcio, stubs from proto/.
+add_test(NAME test_python_client COMMAND ${CMAKE_COMMAND} -E env
+  HVS_CLI=$<TARGET_FILE:hvs> HVS_PYTHON_STUBS=${PROJECT_BINARY_DIR}/python
+  HVS_SHARED_DATA=${HVS_SHARED_DATA} HVS_SOURCE_DIR=${PROJECT_SOURCE_DIR} HVS_VK_VALIDATION=1
+  /usr/bin/python3 ${PROJECT_SOURCE_DIR}/tests/server/test_python_client.py)
+set_tests_properties(test_python_client PROPERTIES TIMEOUT 180 RUN_SERIAL TRUE)

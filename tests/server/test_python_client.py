@@ -280,11 +280,7 @@ class HealthAndReflection(unittest.TestCase):
         names = [s.name for s in res[0].list_services_response.service]
         self.assertIn(SERVICE, names)
 
-    # Known server bug: hvs/v1/verifier.proto's descriptor is not in the binary (the static hvs_proto archive's
-    # verifier.pb.o is not linked in, nothing references it), so reflection answers NOT_FOUND "Symbol not
-    # found" for hvs.v1.HypothesisVerifier and grpcurl/grpc_cli cannot describe or call the service. Remove
-    # the decorator once it is fixed (an unexpected success fails this test).
-    @unittest.expectedFailure
+    # The service's own descriptor is served (grpcurl / grpc_cli can describe and call it).
     def test_reflection_describes_service(self):
         res = self.reflection([reflection_pb2.ServerReflectionRequest(file_containing_symbol=SERVICE)])
         self.assertEqual(len(res), 1)
@@ -387,10 +383,7 @@ class BadRequests(unittest.TestCase):
             res = c.verify(lmo_request())
             self.assertEqual(sum(v.accepted for v in res.verifications), 1)
 
-    # Known server bug: convert.cpp accepts options.pixel_stride (and ScorePoseRequest.pixel_stride) up to 64,
-    # but VerifyParams allows 1..8, so 9..64 fail later as INTERNAL "VerifyParams: pixel_stride must be in
-    # [1, 8] (got 9)". Remove the decorator once it is fixed (an unexpected success fails this test).
-    @unittest.expectedFailure
+    # pixel_stride beyond 8 is refused at the edge, naming the field (not INTERNAL from the verifier).
     def test_pixel_stride_out_of_range(self):
         with hvs_client.connect(SERVERS["lmo"].target) as c:
             req = lmo_request()
