@@ -19,3 +19,8 @@ find_package(benchmark REQUIRED)
 add_executable(bench_match bench_match.cpp)
 target_include_directories(bench_match PRIVATE ${PROJECT_SOURCE_DIR})
 target_link_libraries(bench_match PRIVATE hvs::match hvs::warnings benchmark::benchmark)
+
+# server/: load generator for `hvs serve` (gRPC), with the batch CLI timed on the same work.
+add_executable(bench_serve bench_serve.cpp)
+target_include_directories(bench_serve PRIVATE ${PROJECT_SOURCE_DIR})
+target_link_libraries(bench_serve PRIVATE hvs::server hvs::warnings)
