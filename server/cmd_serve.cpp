@@ -3,6 +3,7 @@
 #include <grpcpp/ext/proto_server_reflection_plugin.h>
 #include <grpcpp/grpcpp.h>
 #include <grpcpp/health_check_service_interface.h>
+#include <malloc.h>
 #include <signal.h>
 
 #include <cstdio>
@@ -42,6 +43,10 @@ int run_serve(const ServeCommandArgs& a) {
   // verifier.pb.cc holds only the service's file descriptor, which server reflection serves; nothing else
   // references it, so without this the linker would drop it from the static hvs_proto library.
   [[maybe_unused]] static const void* volatile keep_descriptor = &descriptor_table_hvs_2fv1_2fverifier_2eproto;
+  // glibc gives each thread that allocates its own heap arena, and gRPC's many threads each free megabytes of
+  // request and frame buffers: without a cap, resident memory rose 41 % over a 5-minute soak at 16 clients
+  // (bench/README.md "Service"); with two arenas it stays flat. Set before any thread starts.
+  mallopt(M_ARENA_MAX, 2);
   auto fail = [](const std::string& m) {
     std::fprintf(stderr, "hvs serve: %s\n", m.c_str());
     return 2;
