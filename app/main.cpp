@@ -110,6 +110,12 @@ int main(int argc, char** argv) {
   sv->add_option("--max-connection-age-s", serve.max_connection_age_s,
                  "close connections after this long so clients rebalance over servers (0 = never)");
   sv->add_option("--drain-timeout-s", serve.drain_timeout_s, "SIGTERM: how long in-flight calls may take to finish");
+  sv->add_option("--web", serve.web,
+                 "host:port of the operator's live 3D view (three.js page; off by default; use 127.0.0.1 unless "
+                 "others must reach it; the token applies)");
+  sv->add_option("--web-port-file", serve.web_port_file, "write the bound web port to this file once serving");
+  sv->add_option("--web-dir", serve.web_dir, "the page's files (default: server/web of the source tree)");
+  sv->add_option("--three-dir", serve.three_dir, "three.js from npm (default: the source tree's .cache/node)");
 
   hvs::server::ClientCommandArgs client;
   auto* cl = app.add_subcommand("client", "call a running `hvs serve`: verify, stream, score, upload, models");

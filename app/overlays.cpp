@@ -296,4 +296,40 @@ Status write_depth_error(const std::string& path, const Frame& frame, const Dept
   return write_png(path, img);
 }
 
+Result<std::vector<std::string>> write_verification_pictures(Renderer& renderer, const std::string& base,
+                                                             const Frame& frame, const std::vector<Hypothesis>& hyps,
+                                                             const std::vector<HypothesisResult>& results,
+                                                             const VerifyParams& params) {
+  auto tiles = renderer.render_tiles(frame.camera, hyps);
+  if (!tiles) return tiles.error();
+  std::vector<OverlayItem> items;
+  std::vector<Hypothesis> accepted;
+  for (const HypothesisResult& r : results) {
+    items.push_back({&(*tiles)[r.index], r.hypothesis.model_id, r.verdict.score, r.verdict.accepted,
+                     r.verdict.accepted ? "" : reason_name(r.verdict.reason), r.evidence.sites});
+    if (r.verdict.accepted) accepted.push_back(r.hypothesis);
+  }
+  const std::string overlay = base + "_overlay.png", depth_error = base + "_depth_error.png";
+  if (Status s = write_overlay(overlay, frame, items, params.min_site_ncc); !s) return s.error();
+  DepthImage rendered(frame.camera.width, frame.camera.height);
+  if (!accepted.empty()) {
+    auto full = renderer.render_full(frame.camera, accepted);
+    if (!full) return full.error();
+    rendered = std::move(full->depth);
+  }
+  // Clipped at the depth tolerance th(z) = max(floor, k z^2) of render/evidence.hpp at the median rendered depth.
+  std::vector<float> z;
+  for (float d : rendered.data)
+    if (d > 0) z.push_back(d);
+  double zmed = 0;
+  if (!z.empty()) {
+    std::nth_element(z.begin(), z.begin() + z.size() / 2, z.end());
+    zmed = z[z.size() / 2];
+  }
+  const EvidenceParams& ep = params.evidence;
+  const double clip = std::max<double>(ep.depth_inlier_m, ep.depth_inlier_per_m2 * zmed * zmed);
+  if (Status s = write_depth_error(depth_error, frame, rendered, clip); !s) return s.error();
+  return std::vector<std::string>{overlay, depth_error};
+}
+
 }  // namespace hvs::app

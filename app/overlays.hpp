@@ -7,6 +7,7 @@
 #include "core/frame.hpp"
 #include "render/evidence.hpp"
 #include "render/renderer.hpp"
+#include "verify/verifier.hpp"
 
 namespace hvs::app {
 
@@ -32,5 +33,13 @@ Status write_overlay(const std::string& path, const Frame& frame, const std::vec
 /// clipped at +-clip_m (the depth tolerance); black where the rendered scene has no observed depth; elsewhere the colour image,
 /// dimmed. A colour bar and the min / median / mean / max of |diff|. Writes a PNG of the frame's size.
 Status write_depth_error(const std::string& path, const Frame& frame, const DepthImage& rendered, double clip_m);
+
+/// Both pictures of a verified frame: `base`_overlay.png (every hypothesis, rendered alone) and
+/// `base`_depth_error.png (the accepted ones rendered together, clipped at the depth tolerance at their median
+/// depth). Returns the two paths.
+Result<std::vector<std::string>> write_verification_pictures(Renderer& renderer, const std::string& base,
+                                                             const Frame& frame, const std::vector<Hypothesis>& hyps,
+                                                             const std::vector<HypothesisResult>& results,
+                                                             const VerifyParams& params);
 
 }  // namespace hvs::app

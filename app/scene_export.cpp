@@ -150,4 +150,17 @@ Result<std::vector<uint8_t>> encode_scene_glb(const Frame& frame, const std::vec
   return encode_glb(d);
 }
 
+Result<std::vector<uint8_t>> encode_model_glb(const Model& model) {
+  GlbDocument d;
+  d.generator = "hvs";
+  const std::string name = model.name.empty() ? "obj_" + std::to_string(model.id) : model.name;
+  if (Status s = add_model(d, model, name); !s) return s.error();
+  GlbNode n;
+  n.name = name;
+  n.mesh = 0;
+  d.nodes.push_back(n);
+  d.roots = {0};
+  return encode_glb(d);
+}
+
 }  // namespace hvs::app

@@ -35,6 +35,9 @@ struct SceneExportParams {
 Result<std::vector<uint8_t>> encode_scene_glb(const Frame& frame, const std::vector<ExportObject>& objects,
                                               const nlohmann::json& scene_extras, const SceneExportParams& params = {});
 
+/// One model alone as a .glb, in its model frame (metres): one node, one mesh, its material and texture.
+Result<std::vector<uint8_t>> encode_model_glb(const Model& model);
+
 /// T_cam_model of a node read back from an exported file: diag(1, -1, -1) * global.
 Pose pose_from_exported(const Eigen::Matrix4d& global);
 

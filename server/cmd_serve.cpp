@@ -14,6 +14,7 @@
 #include "server/http_server.hpp"
 #include "hvs/v1/verifier.pb.h"
 #include "server/service.hpp"
+#include "server/web_view.hpp"
 
 namespace hvs::server {
 namespace {
@@ -43,10 +44,12 @@ int run_serve(const ServeCommandArgs& a) {
   // verifier.pb.cc holds only the service's file descriptor, which server reflection serves; nothing else
   // references it, so without this the linker would drop it from the static hvs_proto library.
   [[maybe_unused]] static const void* volatile keep_descriptor = &descriptor_table_hvs_2fv1_2fverifier_2eproto;
-  // glibc gives each thread that allocates its own heap arena, and gRPC's many threads each free megabytes of
-  // request and frame buffers: without a cap, resident memory rose 41 % over a 5-minute soak at 16 clients
-  // (bench/README.md "Service"); with two arenas it stays flat. Set before any thread starts.
-  mallopt(M_ARENA_MAX, 2);
+  // glibc gives each allocating thread its own heap arena, and the renderer keeps freed heap memory mapped
+  // (GpuRendererOptions::keep_heap_mapped, for lavapipe's speed): so every gRPC thread that ever held a
+  // frame kept its own high-water mark. Resident memory rose 41 % over a 5-minute soak at 16 clients with
+  // glibc's default arenas, 12.5 % with two, and stays flat with one, at the same throughput
+  // (bench/README.md "Service"). Set before any thread starts.
+  mallopt(M_ARENA_MAX, 1);
   auto fail = [](const std::string& m) {
     std::fprintf(stderr, "hvs serve: %s\n", m.c_str());
     return 2;
@@ -157,6 +160,24 @@ int run_serve(const ServeCommandArgs& a) {
     http = std::move(*h);
   }
 
+  std::unique_ptr<WebView> web;
+  if (!a.web.empty()) {
+    WebViewParams wp;
+    wp.address = a.web;
+    wp.web_dir = a.web_dir.empty() ? HVS_WEB_DIR : a.web_dir;
+    wp.three_dir = a.three_dir.empty() ? HVS_THREE_DIR : a.three_dir;
+    wp.token = sp.token;
+    auto w = WebView::start(wp, **store, **scheduler);
+    if (!w) return fail(w.message());
+    web = std::move(*w);
+    service.set_view(web.get());
+    if (!a.web_port_file.empty()) {
+      const std::string tmp = a.web_port_file + ".tmp";
+      std::ofstream(tmp) << web->port() << "\n";
+      std::rename(tmp.c_str(), a.web_port_file.c_str());
+    }
+  }
+
   grpc::EnableDefaultHealthCheckService(true);
   grpc::reflection::InitProtoReflectionServerBuilderPlugin();
   grpc::ServerBuilder builder;
@@ -184,6 +205,8 @@ int run_serve(const ServeCommandArgs& a) {
                a.tls_client_ca.empty() ? "" : ", client certificates required", (*store)->current()->models.size(),
                (*scheduler)->device().c_str(), sp.token.empty() ? "" : ", bearer token required",
                http ? (", metrics on http://" + http->address() + "/metrics").c_str() : "");
+  if (web) std::fprintf(stderr, "hvs serve: web view on http://%s/%s\n", web->address().c_str(),
+                        sp.token.empty() ? "" : "?token=<token>");
   std::fflush(stderr);
 
   // Wait for SIGTERM / SIGINT; meanwhile report a lost device as NOT_SERVING.
@@ -211,6 +234,10 @@ int run_serve(const ServeCommandArgs& a) {
   server->Shutdown(deadline);
   (*scheduler)->drain();
   if (http) http->stop();
+  if (web) {
+    service.set_view(nullptr);
+    web->stop();
+  }
   std::fprintf(stderr, "hvs serve: drained, exiting\n");
   if (log_file && log_file != stderr) std::fclose(log_file);
   return 0;

@@ -23,6 +23,10 @@ struct ServeCommandArgs {
   int max_message_mb = 64;                 ///< receive limit per message [MiB] (a 1080p RGB-D frame is ~10 MB)
   double max_connection_age_s = 300;       ///< clients reconnect (and rebalance) after this [s]; 0 = never
   double drain_timeout_s = 30;             ///< SIGTERM: in-flight calls get this long to finish [s]
+  std::string web;                         ///< host:port of the operator's web view; empty = off
+  std::string web_port_file;               ///< write the bound web port here once serving
+  std::string web_dir;                     ///< the page's files; empty = the source tree's server/web
+  std::string three_dir;                   ///< three.js; empty = the source tree's .cache/node/node_modules/three
 };
 
 struct ClientCommandArgs {

@@ -126,6 +126,22 @@ std::future<JobOutcome> Scheduler::submit(Job job) {
   return f;
 }
 
+std::future<Status> Scheduler::post(std::function<Status(app::Engine&, const ModelSet&)> task) {
+  auto t = std::make_unique<Task>();
+  t->fn = std::move(task);
+  std::future<Status> f = t->done.get_future();
+  {
+    std::lock_guard lock(mutex_);
+    if (stop_) {
+      t->done.set_value(Error{"the server is draining"});
+      return f;
+    }
+    tasks_.push_back(std::move(t));
+  }
+  cv_.notify_one();
+  return f;
+}
+
 void Scheduler::drain() {
   draining_ = true;
   {
@@ -143,10 +159,27 @@ size_t Scheduler::queue_depth() const {
 void Scheduler::run() {
   for (;;) {
     std::vector<std::unique_ptr<Pending>> batch;
+    std::unique_ptr<Task> task;
     {
       std::unique_lock lock(mutex_);
-      cv_.wait(lock, [&] { return stop_ || !queue_.empty(); });
-      if (queue_.empty()) return;  // stopping and nothing left
+      cv_.wait(lock, [&] { return stop_ || !queue_.empty() || !tasks_.empty(); });
+      if (!tasks_.empty()) {
+        task = std::move(tasks_.front());
+        tasks_.pop_front();
+      }
+    }
+    if (task) {
+      Status st = ensure_engine();
+      if (st) st = task->fn(engine_->engine, *engine_->models);
+      task->done.set_value(std::move(st));
+      continue;
+    }
+    {
+      std::unique_lock lock(mutex_);
+      if (queue_.empty()) {
+        if (stop_ && tasks_.empty()) return;  // stopping and nothing left
+        continue;
+      }
       batch.push_back(std::move(queue_.front()));
       queue_.pop_front();
       Pending& first = *batch.front();

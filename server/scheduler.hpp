@@ -20,6 +20,10 @@
 #include "server/model_store.hpp"
 #include "verify/verifier.hpp"
 
+namespace hvs::app {
+struct Engine;
+}
+
 namespace hvs::server {
 
 struct SchedulerParams {
@@ -74,6 +78,11 @@ class Scheduler {
   /// Unavailable while draining.
   std::future<JobOutcome> submit(Job job);
 
+  /// Runs `task` on the worker, between batches, with the device engine and the model set it was built for
+  /// (pictures for the web view: the renderer lives there). The future holds the task's status; Unavailable
+  /// while draining.
+  std::future<Status> post(std::function<Status(app::Engine&, const ModelSet&)> task);
+
   /// Stops taking jobs; the worker finishes those queued, then stops. Idempotent.
   void drain();
   bool draining() const { return draining_; }
@@ -100,6 +109,11 @@ class Scheduler {
   mutable std::mutex mutex_;
   std::condition_variable cv_;
   std::deque<std::unique_ptr<Pending>> queue_;
+  struct Task {
+    std::function<Status(app::Engine&, const ModelSet&)> fn;
+    std::promise<Status> done;
+  };
+  std::deque<std::unique_ptr<Task>> tasks_;
   std::atomic<bool> draining_{false}, device_lost_{false};
   bool stop_ = false;
   std::thread worker_;

@@ -241,6 +241,7 @@ grpc::Status VerifierService::Verify(grpc::ServerContext* ctx, const v1::VerifyR
   fill(keep, o.output, res);
   res->mutable_timing()->set_total_s(since(t0));
   call.extra["batch_requests"] = o.output.batch_requests;
+  if (view_) view_->frame_verified(keep, o.output, 0);
   return call.done(grpc::Status::OK);
 }
 
@@ -347,6 +348,7 @@ grpc::Status VerifierService::VerifyStream(grpc::ServerContext* ctx,
       if (o.code == JobCode::Ok) {
         fill(keep, o.output, out.mutable_response());
         out.mutable_response()->mutable_timing()->set_total_s(since(t0));
+        if (view_) view_->frame_verified(keep, o.output, next.first);
       } else {
         frame_status = {to_grpc(o.code), o.message};
       }
@@ -489,6 +491,7 @@ grpc::Status VerifierService::ScanStream(grpc::ServerContext* ctx,
       }
     }
     out.set_segment_s(since(t0));
+    if (view_ && in && out.error_code() == 0) view_->scan_labelled(*in, world_id, out);
     if (!stream->Write(out)) break;
     req.Clear();
   }

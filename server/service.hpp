@@ -34,6 +34,16 @@ class AccessLog {
   FILE* out_;
 };
 
+/// Who watches the verified world (the web view): told about every verified frame and labelled scan.
+/// Called on the RPC threads, after the response is built; must be quick and thread-safe.
+class ViewSink {
+ public:
+  virtual ~ViewSink() = default;
+  virtual void frame_verified(const VerifyInput& in, const JobOutput& out, uint64_t sequence) = 0;
+  virtual void scan_labelled(const ScanInput& in, const std::string& world_class_id,
+                             const v1::ScanResponse& res) = 0;
+};
+
 class VerifierService final : public v1::HypothesisVerifier::Service {
  public:
   VerifierService(ServiceParams params, ModelStore& store, Scheduler& scheduler, MetricsRegistry& metrics,
@@ -42,6 +52,8 @@ class VerifierService final : public v1::HypothesisVerifier::Service {
   /// New calls get UNAVAILABLE; running streams end after their current frame.
   void set_draining() { draining_ = true; }
   bool draining() const { return draining_; }
+  /// Every verified frame and labelled scan is shown to `view` (may be null). Set before serving.
+  void set_view(ViewSink* view) { view_ = view; }
   /// Calls being handled now.
   int in_flight() const { return in_flight_; }
 
@@ -70,6 +82,7 @@ class VerifierService final : public v1::HypothesisVerifier::Service {
   Scheduler& scheduler_;
   MetricsRegistry& metrics_;
   AccessLog* log_;
+  ViewSink* view_ = nullptr;
   std::atomic<bool> draining_{false};
   std::atomic<int> in_flight_{0};
 };
