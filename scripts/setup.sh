@@ -13,6 +13,7 @@ PACKAGES=(
   clang libclang-rt-14-dev llvm python3
   libgrpc++-dev libgrpc-dev protobuf-compiler-grpc libprotobuf-dev protobuf-compiler grpc-proto
   python3-grpcio python3-protobuf openssl libssl-dev
+  chromium fonts-dejavu-core
 )
 
 missing=()
@@ -46,8 +47,18 @@ if ((${#missing[@]})); then
   $SUDO apt-get install -y -qq --no-install-recommends "${missing[@]}" >/dev/null
 fi
 NODE_DIR="$(cd "$(dirname "$0")/.." && pwd)/.cache/node"
-if [ ! -f "$NODE_DIR/node_modules/gltf-validator/package.json" ]; then
-  echo "setup: installing gltf-validator from npm into $NODE_DIR" >&2
+# three.js (served by `hvs serve --web` itself, so the page works offline) and puppeteer-core (drives Debian's
+# chromium in the browser test; PUPPETEER_SKIP_DOWNLOAD: it must not fetch a browser of its own).
+NODE_WANT=(gltf-validator@2.0.0-dev.3.10 three@0.187.0 puppeteer-core@26.1.0)
+node_missing=()
+for spec in "${NODE_WANT[@]}"; do
+  name=${spec%@*}
+  version=${spec##*@}
+  pkg="$NODE_DIR/node_modules/$name/package.json"
+  if [ ! -f "$pkg" ] || ! grep -q "\"version\": \"$version\"" "$pkg"; then node_missing+=("$spec"); fi
+done
+if ((${#node_missing[@]})); then
+  echo "setup: installing ${node_missing[*]} from npm into $NODE_DIR" >&2
   mkdir -p "$NODE_DIR"
-  npm install --prefix "$NODE_DIR" --no-audit --no-fund --loglevel=error gltf-validator@2.0.0-dev.3.10 >/dev/null
+  PUPPETEER_SKIP_DOWNLOAD=1 npm install --prefix "$NODE_DIR" --no-audit --no-fund --loglevel=error "${NODE_WANT[@]}" >/dev/null
 fi
