@@ -12,3 +12,13 @@ add_test(NAME test_python_client COMMAND ${CMAKE_COMMAND} -E env
   HVS_SHARED_DATA=${HVS_SHARED_DATA} HVS_SOURCE_DIR=${PROJECT_SOURCE_DIR} HVS_VK_VALIDATION=1
   /usr/bin/python3 ${PROJECT_SOURCE_DIR}/tests/server/test_python_client.py)
 set_tests_properties(test_python_client PROPERTIES TIMEOUT 180 RUN_SERIAL TRUE)
+# The web view over HTTP, and the page in headless Chromium (puppeteer-core from scripts/setup.sh).
+add_executable(scan_once server/scan_once.cpp)
+target_include_directories(scan_once PRIVATE ${PROJECT_SOURCE_DIR})
+target_link_libraries(scan_once PRIVATE hvs::server)
+hvs_add_test(test_web SOURCES server/test_web.cpp LIBS GTest::gmock hvs::server)
+add_dependencies(test_web hvs scan_once)
+target_compile_definitions(test_web PRIVATE HVS_CLI="$<TARGET_FILE:hvs>" HVS_BROWSER_SCAN_TOOL="$<TARGET_FILE:scan_once>")
+if(EXISTS ${PROJECT_SOURCE_DIR}/tools/node/browser_check.mjs AND EXISTS /usr/bin/chromium)
+  target_compile_definitions(test_web PRIVATE HVS_BROWSER_CHECK=1)
+endif()
