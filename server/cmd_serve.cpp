@@ -129,6 +129,9 @@ int run_serve(const ServeCommandArgs& a) {
   Gauge& models_gauge = metrics.gauge("hvs_models", "models the server holds");
   Gauge& serving = metrics.gauge("hvs_serving", "1 while serving, 0 while draining or with the device lost");
   Counter& merged = metrics.counter("hvs_merged_requests_total", "requests that shared a device batch with others");
+  Counter& expired = metrics.counter("hvs_jobs_expired_total",
+                                     "queued requests not run because their deadline passed or the caller left");
+  uint64_t expired_seen = 0;
   std::unique_ptr<HttpServer> http;
   uint64_t merged_seen = 0;  // what hvs_merged_requests_total has been given so far
   std::mutex merged_mutex;
@@ -151,6 +154,9 @@ int run_serve(const ServeCommandArgs& a) {
         const uint64_t m = (*scheduler)->stats().merged_requests;
         merged.inc(static_cast<double>(m - merged_seen));
         merged_seen = m;
+        const uint64_t e = (*scheduler)->stats().jobs_expired;
+        expired.inc(static_cast<double>(e - expired_seen));
+        expired_seen = e;
       }
       res.content_type = kMetricsContentType;
       res.body = metrics.exposition();

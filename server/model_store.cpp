@@ -113,6 +113,7 @@ Result<std::unique_ptr<ModelStore>> ModelStore::open(const std::string& dir, con
     s.format = format;
     s.sha256 = sha256_hex(*bytes);
     s.bytes = bytes->size();
+    if (format == "glb") s.glb = std::make_shared<const std::string>(std::move(*bytes));
     models.emplace(id, std::move(s));
   }
   auto set = make_set(std::move(models), 1);
@@ -157,6 +158,7 @@ Result<StoredModel> ModelStore::add(int id, const std::string& format, const std
   s.format = format;
   s.sha256 = sha256_hex(bytes);
   s.bytes = bytes.size();
+  if (format == "glb") s.glb = std::make_shared<const std::string>(bytes);
   models[id] = std::move(s);
   auto set = make_set(std::move(models), current()->version + 1);
   if (!set) {

@@ -21,6 +21,9 @@ struct StoredModel {
   std::string sha256;   ///< hex digest of the file
   uint64_t bytes = 0;   ///< file size
   std::vector<std::string> site_names;
+  /// The file itself when it is a .glb (what the web view serves): kept in memory, so a file that changes or
+  /// disappears on disk while served changes nothing until it is uploaded again or the server restarts.
+  std::shared_ptr<const std::string> glb;
 };
 
 /// One immutable generation of the models. `library` is what the device caches (meshes uploaded once per set).

@@ -370,6 +370,8 @@ grpc::Status VerifierService::VerifyStream(grpc::ServerContext* ctx,
   if (!reader_done) {  // we stopped first (client gone, write failed, draining): unblock the reader
     if (result.ok()) result = {grpc::CANCELLED, "the stream ended early (the client went away)"};
     ctx->TryCancel();
+  } else if (ctx->IsCancelled() && result.ok()) {
+    result = {grpc::CANCELLED, "the client cancelled the stream"};
   }
   reader.join();
   call.extra["frames"] = frames;

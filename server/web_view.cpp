@@ -375,10 +375,8 @@ HttpResponse WebView::model_glb(const std::string& class_id) {
       return bytes_response(*it->second, "model/gltf-binary");
   }
   std::string bytes;
-  if (m->format == "glb") {
-    auto b = read_file(m->path);
-    if (!b) return error(500, b.message());
-    bytes = std::move(*b);
+  if (m->glb) {
+    bytes = *m->glb;
   } else {
     auto b = app::encode_model_glb(m->model);
     if (!b) return error(500, b.message());

@@ -22,3 +22,7 @@ target_compile_definitions(test_web PRIVATE HVS_CLI="$<TARGET_FILE:hvs>" HVS_BRO
 if(EXISTS ${PROJECT_SOURCE_DIR}/tools/node/browser_check.mjs AND EXISTS /usr/bin/chromium)
   target_compile_definitions(test_web PRIVATE HVS_BROWSER_CHECK=1)
 endif()
+# Faults and a short soak of the server (HARDENING.md "Server").
+hvs_add_test(test_faults SOURCES server/test_faults.cpp LIBS GTest::gmock hvs::server)
+add_dependencies(test_faults hvs)
+target_compile_definitions(test_faults PRIVATE HVS_CLI="$<TARGET_FILE:hvs>")
