@@ -662,7 +662,7 @@ function setGrid(size, x = 0, z = 0) {
 
 let lastFit = null;
 
-function contentBox() {
+function contentBox(which = 'all') {
   const box = new THREE.Box3();
   if (fileRoot.visible && fileRoot.children.length) {
     fileRoot.updateMatrixWorld(true);
@@ -677,13 +677,13 @@ function contentBox() {
     });
     return box;
   }
-  if (frameRoot.visible) box.union(partBox(frameRoot));
-  if (scanPlace.visible) box.union(partBox(scanPlace));
+  if (frameRoot.visible && which !== 'scan') box.union(partBox(frameRoot));
+  if (scanPlace.visible && which !== 'frame') box.union(partBox(scanPlace));
   return box;
 }
 
-function fitView(force = false) {
-  const box = contentBox();
+function fitView(force = false, which = 'all') {
+  const box = contentBox(which);
   const center = new THREE.Vector3(), size = new THREE.Vector3();
   let radius;
   if (box.isEmpty()) {
@@ -713,7 +713,9 @@ function cameraView() {
   const cam = fileMode ? fileCamera : shown.frame?.camera;
   if (!validCamera(cam)) return;
   // the frame's camera sits at the origin looking down -z (frameRoot, or the file's hvs_camera_frame)
-  camera.fov = THREE.MathUtils.radToDeg(2 * Math.atan(cam.height / (2 * cam.fy)));
+  // the whole image in view: the vertical field of the camera, or wider where the canvas is narrower than the image
+  const half = Math.max(cam.height / (2 * cam.fy), cam.width / (2 * cam.fx) / camera.aspect);
+  camera.fov = THREE.MathUtils.radToDeg(2 * Math.atan(half));
   camera.position.set(0, 0, 0.0001);
   const d = frustum.userData.depth ?? 0.5;
   camera.near = 0.01;
@@ -909,7 +911,7 @@ async function refresh() {
     do {
       again = false;
       await loadState();
-    } while (again && !fileMode && announced > (shown.version ?? -Infinity));
+    } while (again && !fileMode && announced !== shown.version);
   } catch (e) {
     reportError(`showing the state failed: ${errorText(e)}`);
   } finally {
@@ -929,10 +931,12 @@ function connectEvents() {
       reportError(`live updates: ${e.type} event without a numeric version: ${String(e.data).slice(0, 100)}`);
       return;
     }
-    announced = Math.max(announced, v);
+    // "hello" starts every (re)connection: a restarted server counts from 0 again, so any other version is news
+    const hello = e.type === 'hello';
+    announced = hello ? v : Math.max(announced, v);
     if (!fileMode) setLive('on', 'live');
     if (fileMode) return;
-    if (shown.version === null || v > shown.version || root.dataset.error) refresh();
+    if (shown.version === null || root.dataset.error || (hello ? v !== shown.version : v > shown.version)) refresh();
   };
   events.addEventListener('hello', onVersion);
   events.addEventListener('update', onVersion);
@@ -1074,6 +1078,8 @@ function applyVisibility() {
 for (const id of ['hvs-show-rejected', 'hvs-show-frame-points', 'hvs-show-scan', 'hvs-show-world'])
   $(id).addEventListener('change', applyVisibility);
 $('hvs-fit').addEventListener('click', () => { userMoved = false; fitView(true); });
+$('hvs-fit-frame').addEventListener('click', () => { userMoved = true; fitView(true, 'frame'); });
+$('hvs-fit-scan').addEventListener('click', () => { userMoved = true; fitView(true, 'scan'); });
 $('hvs-camera-view').addEventListener('click', cameraView);
 $('hvs-back-live').addEventListener('click', backToLive);
 $('hvs-open-glb').addEventListener('change', (e) => {
