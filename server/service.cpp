@@ -20,17 +20,6 @@ using nlohmann::json;
 
 double since(Clock::time_point t) { return std::chrono::duration<double>(Clock::now() - t).count(); }
 
-std::string iso_now() {
-  const auto now = std::chrono::system_clock::now();
-  const std::time_t t = std::chrono::system_clock::to_time_t(now);
-  const auto ms = std::chrono::duration_cast<std::chrono::milliseconds>(now.time_since_epoch()).count() % 1000;
-  std::tm tm{};
-  gmtime_r(&t, &tm);
-  char b[40];
-  std::snprintf(b, sizeof b, "%04d-%02d-%02dT%02d:%02d:%02d.%03dZ", tm.tm_year + 1900, tm.tm_mon + 1, tm.tm_mday,
-                tm.tm_hour, tm.tm_min, tm.tm_sec, static_cast<int>(ms));
-  return b;
-}
 
 const char* code_name(grpc::StatusCode c) {
   switch (c) {
@@ -88,6 +77,18 @@ grpc::StatusCode to_grpc(WireCode c) {
   return grpc::INVALID_ARGUMENT;
 }
 
+std::string utc_timestamp() {
+  const auto now = std::chrono::system_clock::now();
+  const std::time_t t = std::chrono::system_clock::to_time_t(now);
+  const auto ms = std::chrono::duration_cast<std::chrono::milliseconds>(now.time_since_epoch()).count() % 1000;
+  std::tm tm{};
+  gmtime_r(&t, &tm);
+  char b[64];
+  std::snprintf(b, sizeof b, "%04d-%02d-%02dT%02d:%02d:%02d.%03dZ", tm.tm_year + 1900, tm.tm_mon + 1, tm.tm_mday,
+                tm.tm_hour, tm.tm_min, tm.tm_sec, static_cast<int>(ms));
+  return b;
+}
+
 bool token_matches(const std::string& given, const std::string& expected) {
   const std::string a = sha256_hex(given), b = sha256_hex(expected);
   return CRYPTO_memcmp(a.data(), b.data(), a.size()) == 0;
@@ -122,7 +123,7 @@ struct VerifierService::Call {
     s.metrics_.histogram("hvs_rpc_latency_seconds", "RPC latency in the server, by method", {{"method", method}})
         .observe(dt);
     if (s.log_) {
-      json j = {{"time", iso_now()}, {"method", method}, {"code", code}, {"seconds", dt}, {"peer", peer}};
+      json j = {{"time", utc_timestamp()}, {"method", method}, {"code", code}, {"seconds", dt}, {"peer", peer}};
       const std::string rid = metadata(ctx, "x-request-id");
       if (!rid.empty()) j["x_request_id"] = rid;
       for (auto& [k, v] : extra.items()) j[k] = v;

@@ -90,6 +90,9 @@ class VerifierService final : public v1::HypothesisVerifier::Service {
 /// Constant-time comparison (of SHA-256 digests, so the time depends on neither content nor length).
 bool token_matches(const std::string& given, const std::string& expected);
 
+/// "2026-12-14T17:40:00.123Z": UTC now, for logs and the web view's state.
+std::string utc_timestamp();
+
 grpc::StatusCode to_grpc(JobCode c);
 grpc::StatusCode to_grpc(WireCode c);
 

@@ -21,17 +21,6 @@ namespace {
 
 using nlohmann::json;
 
-std::string iso_now() {
-  const auto now = std::chrono::system_clock::now();
-  const std::time_t t = std::chrono::system_clock::to_time_t(now);
-  const auto ms = std::chrono::duration_cast<std::chrono::milliseconds>(now.time_since_epoch()).count() % 1000;
-  std::tm tm{};
-  gmtime_r(&t, &tm);
-  char b[40];
-  std::snprintf(b, sizeof b, "%04d-%02d-%02dT%02d:%02d:%02d.%03dZ", tm.tm_year + 1900, tm.tm_mon + 1, tm.tm_mday,
-                tm.tm_hour, tm.tm_min, tm.tm_sec, static_cast<int>(ms));
-  return b;
-}
 
 HttpResponse json_response(int status, const json& j) {
   HttpResponse r;
@@ -202,7 +191,7 @@ void WebView::frame_verified(const VerifyInput& in, const JobOutput& out, uint64
                 {"frame_id", in.frame_id},
                 {"request_id", in.request_id},
                 {"sequence", sequence},
-                {"time", iso_now()},
+                {"time", utc_timestamp()},
                 {"camera", {{"fx", c.fx}, {"fy", c.fy}, {"cx", c.cx}, {"cy", c.cy}, {"width", c.width}, {"height", c.height}}},
                 {"scene_score", out.scene ? json(out.scene->search.score) : json(nullptr)},
                 {"objects", objects},
@@ -253,7 +242,7 @@ void WebView::scan_labelled(const ScanInput& in, const std::string& world_class_
   if (auto id = model_id_of(world_class_id, "world")) world = class_id_of(*id);
   rec->state = {{"scan_id", in.scan_id},
                 {"sequence", res.sequence()},
-                {"time", iso_now()},
+                {"time", utc_timestamp()},
                 {"world_class_id", world},
                 {"world_url", world.empty() ? json(nullptr) : json("/api/models/" + world + ".glb")},
                 {"T_world_sensor", row_major(in.sensor_pose)},
@@ -402,16 +391,19 @@ HttpResponse WebView::frame_file(const std::string& key, const std::string& file
   if (file == "scene.glb") {
     if (rec->glb.empty()) {
       std::vector<app::ExportObject> objects;
-      for (const HypothesisResult& r : rec->output.results) {
+      for (size_t rank = 0; rank < rec->output.results.size(); ++rank) {
+        const HypothesisResult& r = rec->output.results[rank];
         const StoredModel* m = rec->output.models->find(r.hypothesis.model_id);
         if (!r.verdict.accepted || !m) continue;
         objects.push_back({&m->model, r.hypothesis.T_cam_model,
                            class_id_of(r.hypothesis.model_id) + "_" + std::to_string(r.index),
-                           json{{"index", r.index}, {"class_id", class_id_of(r.hypothesis.model_id)},
-                                {"verdict", "accepted"}, {"score", r.verdict.score}, {"marginal", finite_or(r.marginal)}}});
+                           json{{"index", r.index}, {"rank", rank}, {"class_id", class_id_of(r.hypothesis.model_id)},
+                                {"verdict", "accepted"}, {"reason", reason_name(r.verdict.reason)},
+                                {"score", r.verdict.score}, {"marginal", finite_or(r.marginal)}}});
       }
-      auto bytes = app::encode_scene_glb(rec->input.frame, objects,
-                                         json{{"frame_id", rec->input.frame_id}, {"accepted", objects.size()}});
+      json sx = {{"frame_id", rec->input.frame_id}, {"accepted", objects.size()}};
+      if (rec->output.scene) sx["scene_score"] = rec->output.scene->search.score;
+      auto bytes = app::encode_scene_glb(rec->input.frame, objects, sx);
       if (!bytes) return error(500, "scene.glb: " + bytes.message());
       rec->glb.assign(bytes->begin(), bytes->end());
     }

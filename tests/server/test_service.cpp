@@ -73,7 +73,9 @@ TEST(Service, DemoSceneMatchesHvsVerifyAndReturnsAValidGlb) {
   int accepted = 0;
   for (int i = 0; i < res.verifications_size(); ++i) {
     accepted += res.verifications(i).accepted();
-    if (i > 0 && res.verifications(i).accepted()) EXPECT_TRUE(res.verifications(i - 1).accepted());
+    if (i > 0 && res.verifications(i).accepted()) {
+      EXPECT_TRUE(res.verifications(i - 1).accepted());
+    }
   }
   EXPECT_EQ(res.scene().members_size(), accepted);
   EXPECT_EQ(accepted, 4);

@@ -76,7 +76,9 @@ class WebView : public ::testing::Test {
     ASSERT_GT(web_, 0);
   }
   void TearDown() override {
-    if (srv_) EXPECT_EQ(srv_->stop(), 0) << srv_->log();
+    if (srv_) {
+      EXPECT_EQ(srv_->stop(), 0) << srv_->log();
+    }
     fs::remove_all(dir_);
   }
   /// Verifies the demo frame through gRPC (the frame the page then shows).
@@ -184,7 +186,6 @@ TEST_F(WebView, TokenGuardsThePageAndItsEvents) {
   fs::remove_all(tok.parent_path());
 }
 
-#ifdef HVS_BROWSER_CHECK
 /// The page in headless Chromium: ready, 4 verified objects shown, no console errors; then a scan with new
 /// points is streamed and the page shows it live (the highlighted points appear). Screenshots are kept in
 /// build/test-artifacts/.
@@ -204,7 +205,6 @@ TEST_F(WebView, PageInHeadlessChromiumShowsTheVerifiedWorldLive) {
   EXPECT_THAT(r.output, HasSubstr("\"ok\":true"));
   EXPECT_TRUE(fs::exists(art / "web_view.png"));
 }
-#endif
 
 }  // namespace
 }  // namespace hvs::test
