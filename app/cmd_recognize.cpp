@@ -18,6 +18,8 @@
 #include "app/commands.hpp"
 #include "app/dataset_models.hpp"
 #include "app/engine.hpp"
+#include "app/scene_export.hpp"
+#include "core/glb_writer.hpp"
 #include "app/overlays.hpp"
 #include "app/progress.hpp"
 #include "app/recognize_polish.hpp"
@@ -550,7 +552,7 @@ int run_recognize(const RecognizeCommandArgs& args) {
 
   auto dataset = open_bop_dataset(args.dataset);
   if (!dataset) return problem({args.dataset, 0, -1, -1, dataset.message()}), finish(0);
-  for (const std::string& dir : {fs::path(args.out).parent_path().string(), args.overlays,
+  for (const std::string& dir : {fs::path(args.out).parent_path().string(), args.overlays, args.export_glb,
                                  args.report.empty() ? std::string() : fs::path(args.report).parent_path().string()}) {
     std::error_code ec;
     if (!dir.empty()) fs::create_directories(dir, ec);
@@ -775,6 +777,27 @@ int run_recognize(const RecognizeCommandArgs& args) {
       row.hypothesis = r.hypothesis;
       row.hypothesis.prior_score = c.score;
       rows.push_back(row);
+    }
+    if (!args.export_glb.empty()) {  // the recognised scene as glTF binary (app/scene_export.hpp)
+      std::vector<ExportObject> objects;
+      for (const HypothesisResult& r : results) {
+        auto m = match_models.find(r.hypothesis.model_id);
+        if (!r.verdict.accepted || m == match_models.end()) continue;
+        const CandidateRecord& c = im.candidates[r.index];
+        objects.push_back({m->second.model, r.hypothesis.T_cam_model,
+                           "obj_" + std::to_string(r.hypothesis.model_id) + "_candidate_" + std::to_string(r.index),
+                           {{"candidate", r.index}, {"obj_id", r.hypothesis.model_id}, {"verdict", "accepted"},
+                            {"score", c.score}, {"marginal", r.marginal}, {"segment", c.segment}}});
+      }
+      nlohmann::json sx = {{"scene_id", im.scene_id}, {"im_id", im.im_id}, {"accepted", objects.size()},
+                           {"segments", im.segments.size()}, {"candidates", im.candidates.size()}};
+      if (rec.scene) sx["scene_score"] = rec.scene->score;
+      const std::string path =
+          (fs::path(args.export_glb) / (image_stem(im.scene_id, im.im_id) + "_scene.glb")).string();
+      auto bytes = encode_scene_glb(*frame, objects, sx);
+      Status w = bytes ? write_file_bytes(path, *bytes) : Status(bytes.error());
+      if (w) im.outputs.push_back(path), rec.outputs.push_back(path);
+      else problem({path, 0, im.scene_id, im.im_id, "export: " + w.message()});
     }
     if (!args.overlays.empty()) {
       const auto t_overlay = Clock::now();

@@ -44,6 +44,7 @@ struct RecognizeCommandArgs {
   std::string out;         ///< results CSV: the recognised objects (members of the best scene), BOP19 format
   std::string report;      ///< report.json; empty = none
   std::string overlays;    ///< folder for the overlay PNGs; empty = none
+  std::string export_glb;  ///< folder for the recognised scenes as .glb (app/scene_export.hpp); empty = none
   int scene = -1;          ///< only this scene_id; -1 = all
   int im_id = -1;          ///< only this im_id; -1 = all
   std::string backend = "gpu";  ///< gpu (Vulkan) | cpu (reference)

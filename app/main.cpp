@@ -62,6 +62,8 @@ int main(int argc, char** argv) {
   g->add_option("--out", recognize.out, "results CSV of the recognised objects (BOP19 format)")->required();
   g->add_option("--report", recognize.report, "report.json: segments, candidates, verification, scene per image");
   g->add_option("--overlays", recognize.overlays, "folder for the overlay PNGs (segments and recognised objects)");
+  g->add_option("--export-glb", recognize.export_glb,
+                "folder for each image's recognised scene as glTF binary (objects, camera, observed points)");
   g->add_option("--scene", recognize.scene, "only this scene_id")->check(CLI::NonNegativeNumber);
   g->add_option("--im-id", recognize.im_id, "only this im_id")->check(CLI::NonNegativeNumber);
   g->add_option("--backend", recognize.backend, "gpu (Vulkan) or cpu (reference)")

@@ -22,6 +22,7 @@
 #include <string>
 
 #include "core/bop.hpp"
+#include "core/model_io.hpp"
 #include "tests/support/cli.hpp"
 
 namespace fs = std::filesystem;
@@ -127,7 +128,7 @@ TEST(CliRecognize, DemoWithBeforeFrameOnTheCpu) {
   const fs::path dir = test::temp_dir("recognize_before");
   const CliRun r = timed("recognize --dataset " + kDemo + " --out " + (dir / "r.csv").string() + " --report " +
                              (dir / "r.json").string() + " --overlays " + (dir / "ov").string() +
-                             " --backend cpu --no-progress",
+                             " --export-glb " + (dir / "glb").string() + " --backend cpu --no-progress",
                          "recognize with the before frame (cpu)");
   ASSERT_EQ(r.code, 0) << r.output;
   EXPECT_THAT(r.output, HasSubstr("scene 1 image 1: change_detection, 4 segment(s)"));
@@ -147,6 +148,27 @@ TEST(CliRecognize, DemoWithBeforeFrameOnTheCpu) {
   cv::Mat ov = cv::imread((dir / "ov" / "000001_000001_overlay.png").string());
   ASSERT_FALSE(ov.empty());
   EXPECT_EQ(ov.cols, 640);
+  // The recognised scene as .glb: valid for the Khronos validator, one node per recognised object, at the pose
+  // written to the results CSV.
+  const std::string glb = (dir / "glb" / "000001_000001_scene.glb").string();
+  const CliRun val = test::validate_gltf(glb);
+  EXPECT_EQ(val.code, 0) << val.output;
+  auto nodes = read_gltf_nodes(glb);
+  ASSERT_TRUE(nodes.ok()) << nodes.message();
+  auto rows = read_bop_results((dir / "r.csv").string());
+  ASSERT_TRUE(rows.ok());
+  int objects = 0;
+  for (const GltfNodeInfo& n : *nodes) {
+    if (n.name.rfind("obj_", 0) != 0) continue;
+    ++objects;
+    // Object nodes hang under the root diag(1, -1, -1) (glTF's axes): their camera-frame translation is
+    // (x, -y, -z) of the global one.
+    const Eigen::Vector3d t(n.global(0, 3), -n.global(1, 3), -n.global(2, 3));
+    double best = 1e9;
+    for (const BopResultRow& row : rows->rows) best = std::min(best, (row.hypothesis.T_cam_model.t - t).norm());
+    EXPECT_LT(best, 1e-6) << n.name;
+  }
+  EXPECT_EQ(objects, m.rows);
   fs::remove_all(dir);
 }
 

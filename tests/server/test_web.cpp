@@ -196,10 +196,16 @@ TEST_F(WebView, PageInHeadlessChromiumShowsTheVerifiedWorldLive) {
   fs::create_directories(art);
   // The live step: a scan of a room with one new box, streamed while the page is open.
   const std::string scan_cmd = std::string(HVS_BROWSER_SCAN_TOOL) + " " + srv_->address();
+  // And offline: the frame's saved scene opened from a file in the same page.
+  const std::string key = json::parse(http(web_, "GET", "/api/state").body)["frame"]["key"];
+  const HttpReply glb = http(web_, "GET", "/api/frames/" + key + "/scene.glb");
+  ASSERT_EQ(glb.status, 200);
+  std::ofstream(dir_ / "saved_scene.glb", std::ios::binary) << glb.body;
   const std::string cmd = "node " + std::string(HVS_SOURCE_DIR) + "/tools/node/browser_check.mjs --url http://127.0.0.1:" +
                           std::to_string(web_) + "/ --expect-objects 4 --expect-highlighted 0 --screenshot " +
                           (art / "web_view.png").string() + " --timeout-s 90 --then-command '" + scan_cmd +
-                          "' --then-expect-objects 4 --then-expect-highlighted 1:20000";
+                          "' --then-expect-objects 4 --then-expect-highlighted 1:20000 --open-glb " +
+                          (dir_ / "saved_scene.glb").string() + " --expect-objects 4";
   const CliRun r = run_command(cmd);
   EXPECT_EQ(r.code, 0) << r.output;
   EXPECT_THAT(r.output, HasSubstr("\"ok\":true"));
