@@ -105,6 +105,29 @@ Result<std::vector<ImageJob>> image_jobs(const ClientCommandArgs& a, int& bad_ro
   return out;
 }
 
+/// What verify, stream and score start from: the dataset, a stub, and the images of the hypotheses file whose
+/// models the server has.
+struct Session {
+  BopDataset dataset;
+  std::unique_ptr<v1::HypothesisVerifier::Stub> stub;
+  std::vector<ImageJob> jobs;
+  int bad_rows = 0;
+};
+
+Result<Session> open_session(const ClientCommandArgs& a, const ChannelOptions& co) {
+  Session s;
+  auto ds = open_bop_dataset(a.dataset);
+  if (!ds) return ds.error();
+  s.dataset = std::move(*ds);
+  s.stub = v1::HypothesisVerifier::NewStub(make_channel(co));
+  auto known = server_models(*s.stub, co);
+  if (!known) return known.error();
+  auto jobs = image_jobs(a, s.bad_rows, *known);
+  if (!jobs) return jobs.error();
+  s.jobs = std::move(*jobs);
+  return s;
+}
+
 Result<v1::VerifyRequest> request_for(const BopDataset& ds, const ImageJob& j, const ClientCommandArgs& a,
                                       const std::string& frame_id) {
   auto frame = load_bop_frame(ds, j.scene_id, j.im_id);
@@ -139,21 +162,16 @@ void accepted_rows(const v1::VerifyResponse& res, const ImageJob& j, double time
 }
 
 int run_verify_remote(const ClientCommandArgs& a, const ChannelOptions& co) {
-  auto ds = open_bop_dataset(a.dataset);
-  if (!ds) return std::fprintf(stderr, "hvs client: %s\n", ds.message().c_str()), 2;
-  auto stub = v1::HypothesisVerifier::NewStub(make_channel(co));
-  auto known = server_models(*stub, co);
-  if (!known) return std::fprintf(stderr, "hvs client: %s\n", known.message().c_str()), 2;
-  int bad_rows = 0;
-  auto jobs = image_jobs(a, bad_rows, *known);
-  if (!jobs) return std::fprintf(stderr, "hvs client: %s\n", jobs.message().c_str()), 2;
+  auto session = open_session(a, co);
+  if (!session) return std::fprintf(stderr, "hvs client: %s\n", session.message().c_str()), 2;
+  auto& [ds, stub, jobs, bad_rows] = *session;
   std::vector<BopResultRow> rows;
   std::string report = "[";
   int failures = bad_rows, verified = 0;
-  for (const ImageJob& j : *jobs) {
+  for (const ImageJob& j : jobs) {
     char id[64];
     std::snprintf(id, sizeof id, "%06d_%06d", j.scene_id, j.im_id);
-    auto req = request_for(*ds, j, a, id);
+    auto req = request_for(ds, j, a, id);
     if (!req) {
       std::fprintf(stderr, "hvs client: scene %d image %d skipped: %s\n", j.scene_id, j.im_id, req.message().c_str());
       ++failures;
@@ -203,25 +221,20 @@ int run_verify_remote(const ClientCommandArgs& a, const ChannelOptions& co) {
     std::ofstream(a.report) << report << "\n]\n";
   }
   std::fprintf(stderr, "hvs client: %d of %zu image(s) verified, %zu accepted, %d problem(s)\n", verified,
-               jobs->size(), rows.size(), failures);
+               jobs.size(), rows.size(), failures);
   return verified == 0 ? 2 : (failures ? 1 : 0);
 }
 
 int run_stream(const ClientCommandArgs& a, const ChannelOptions& co) {
-  auto ds = open_bop_dataset(a.dataset);
-  if (!ds) return std::fprintf(stderr, "hvs client: %s\n", ds.message().c_str()), 2;
-  auto stub = v1::HypothesisVerifier::NewStub(make_channel(co));
-  auto known = server_models(*stub, co);
-  if (!known) return std::fprintf(stderr, "hvs client: %s\n", known.message().c_str()), 2;
-  int bad_rows = 0;
-  auto jobs = image_jobs(a, bad_rows, *known);
-  if (!jobs) return std::fprintf(stderr, "hvs client: %s\n", jobs.message().c_str()), 2;
+  auto session = open_session(a, co);
+  if (!session) return std::fprintf(stderr, "hvs client: %s\n", session.message().c_str()), 2;
+  auto& [ds, stub, jobs, bad_rows] = *session;
   std::vector<v1::VerifyRequest> frames;
   for (int rep = 0; rep < std::max(1, a.repeat); ++rep)
-    for (const ImageJob& j : *jobs) {
+    for (const ImageJob& j : jobs) {
       char id[64];
       std::snprintf(id, sizeof id, "%06d_%06d_%d", j.scene_id, j.im_id, rep);
-      auto req = request_for(*ds, j, a, id);
+      auto req = request_for(ds, j, a, id);
       if (!req) return std::fprintf(stderr, "hvs client: %s\n", req.message().c_str()), 2;
       frames.push_back(std::move(*req));
     }
@@ -263,19 +276,14 @@ int run_stream(const ClientCommandArgs& a, const ChannelOptions& co) {
 }
 
 int run_score(const ClientCommandArgs& a, const ChannelOptions& co) {
-  auto ds = open_bop_dataset(a.dataset);
-  if (!ds) return std::fprintf(stderr, "hvs client: %s\n", ds.message().c_str()), 2;
-  auto stub = v1::HypothesisVerifier::NewStub(make_channel(co));
-  auto known = server_models(*stub, co);
-  if (!known) return std::fprintf(stderr, "hvs client: %s\n", known.message().c_str()), 2;
-  int bad_rows = 0;
-  auto jobs = image_jobs(a, bad_rows, *known);
-  if (!jobs) return std::fprintf(stderr, "hvs client: %s\n", jobs.message().c_str()), 2;
+  auto session = open_session(a, co);
+  if (!session) return std::fprintf(stderr, "hvs client: %s\n", session.message().c_str()), 2;
+  auto& [ds, stub, jobs, bad_rows] = *session;
   int failures = 0;
   std::printf("%5s %6s %5s  %-8s %5s %8s %8s %s\n", "line", "obj_id", "prior", "verdict", "score", "inliers",
               "conflict", "reason");
-  for (const ImageJob& j : *jobs) {
-    auto frame = load_bop_frame(*ds, j.scene_id, j.im_id);
+  for (const ImageJob& j : jobs) {
+    auto frame = load_bop_frame(ds, j.scene_id, j.im_id);
     if (!frame) {
       std::fprintf(stderr, "hvs client: %s\n", frame.message().c_str());
       ++failures;

@@ -93,6 +93,48 @@ TEST(Service, DemoSceneMatchesHvsVerifyAndReturnsAValidGlb) {
   fs::remove_all(dir);
 }
 
+TEST(Service, ClientCommandsStreamScoreUploadModels) {
+  const fs::path dir = temp_dir("svc_client_cmds");
+  fs::create_directories(dir / "models");
+  for (const auto& e : fs::directory_iterator(kDemo + "/models")) fs::copy_file(e.path(), dir / "models" / e.path().filename());
+  auto srv = ServerProcess::start("--models " + (dir / "models").string() + " --backend gpu --access-log ''", dir, "cmds");
+  ASSERT_TRUE(srv->serving()) << srv->log();
+  const std::string client = std::string(HVS_CLI) + " client ";
+  const std::string files = " --server " + srv->address() + " --dataset " + kDemo + " --hypotheses " + kDemo +
+                            "/hypotheses.csv";
+  // stream: 3 frames paced at 2 per second; each verified or reported skipped, never lost.
+  const CliRun stream = run_command(client + "stream" + files + " --repeat 3 --fps 2");
+  EXPECT_EQ(stream.code, 0) << stream.output;
+  EXPECT_THAT(stream.output, HasSubstr("stream of 3 frame(s): "));
+  EXPECT_THAT(stream.output, HasSubstr("frame 000001_000001_0 (#0): 4 accepted"));
+  // score: every row of the file as ScorePose, with its own verdict.
+  const CliRun score = run_command(client + "score" + files + " --search none");
+  EXPECT_EQ(score.code, 0) << score.output;
+  int accepted = 0, lines = 0;
+  std::istringstream in(score.output);
+  for (std::string l; std::getline(in, l);) {
+    lines += l.find(" accepted ") != std::string::npos || l.find(" rejected ") != std::string::npos;
+    accepted += l.find(" accepted ") != std::string::npos;
+  }
+  EXPECT_EQ(lines, 11) << score.output;
+  EXPECT_GE(accepted, 4) << score.output;  // on their own evidence; the scene search later rejects duplicates
+  // upload + models: a new model id from a file, listed with the file's SHA-256.
+  const std::string glb = (dir / "obj_000007.glb").string();
+  fs::copy_file(kDemo + "/models/obj_000004.glb", glb);
+  const CliRun up = run_command(client + "upload --server " + srv->address() + " --model " + glb);
+  EXPECT_EQ(up.code, 0) << up.output;
+  EXPECT_THAT(up.output, HasSubstr("obj_000007: "));
+  const CliRun models = run_command(client + "models --server " + srv->address());
+  EXPECT_EQ(models.code, 0) << models.output;
+  EXPECT_THAT(models.output, HasSubstr("obj_000007 glb"));
+  EXPECT_THAT(models.output, HasSubstr(sha256_hex(read_text(glb))));
+  const CliRun bad = run_command(client + "upload --server " + srv->address() + " --model " + kDemo + "/hypotheses.csv");
+  EXPECT_EQ(bad.code, 2) << bad.output;
+  EXPECT_THAT(bad.output, HasSubstr("INVALID_ARGUMENT"));
+  EXPECT_EQ(srv->stop(), 0);
+  fs::remove_all(dir);
+}
+
 // ---- bad requests: the right code, the field named, the server still serving -------------------------------
 
 class ServiceBadRequests : public ::testing::Test {
@@ -344,19 +386,10 @@ TEST(ServiceScan, FiftyScansLabelledAndNewObjectsFound) {
   std::thread writer([&] {
     for (int k = 0; k < kScans; ++k) {
       const Eigen::Vector3d sensor(1.5 + 0.12 * k, 4.0 + 0.5 * std::sin(0.2 * k), 0.5);
-      std::vector<Eigen::Vector3f> pts;
-      for (int i = 0; i < kAz; ++i)
-        for (int j = 0; j < kEl; ++j) {
-          const double az = 2 * M_PI * i / kAz, el = -0.6 + 1.0 * j / (kEl - 1);
-          const Eigen::Vector3d d(std::cos(el) * std::cos(az), std::cos(el) * std::sin(az), std::sin(el));
-          double best = ray_box(sensor, d, room, true);
-          int label = 0;
-          for (const Box& b : objects)
-            if (double t = ray_box(sensor, d, b, false); t < best) best = t, label = 1;
-          pts.push_back((sensor + best * d).cast<float>());
-          // A point on an object counts as new when it is clear of the floor (the threshold is 5 cm).
-          truth[k].push_back(label && (sensor + best * d).z() > 0.06 ? 1 : (label ? -1 : 0));
-        }
+      std::vector<int> on_box;
+      const std::vector<Eigen::Vector3f> pts = cast_scan(sensor, room, objects, kAz, kEl, &on_box);
+      // A point on an object counts as new when it is clear of the floor (the threshold is 5 cm).
+      for (size_t i = 0; i < pts.size(); ++i) truth[k].push_back(on_box[i] ? (pts[i].z() > 0.06f ? 1 : -1) : 0);
       v1::ScanRequest r;
       r.set_scan_id("scan" + std::to_string(k));
       if (k == 0) r.set_world_class_id("900");
