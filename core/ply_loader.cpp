@@ -392,6 +392,9 @@ class PlyReader {
   }
 
   Status skip(const PlyElement& e) {
+    // Records without properties take no bytes: nothing to skip, however many the header declares (a fuzz
+    // finding: 22 billion of them kept this loop busy for minutes).
+    if (e.props.empty()) return Status::Ok();
     for (uint64_t r = 0; r < e.count; ++r) {
       for (const PlyProperty& p : e.props) {
         uint64_t n = 1;

@@ -145,6 +145,18 @@ TEST(CoreHardening, PlyVertexOrFaceElementDeclaredTwiceIsAnError) {
   EXPECT_THAT(load_ply(dir.file("f.ply")).message(), HasSubstr("header line 9: element 'face' is declared twice"));
 }
 
+TEST(CoreHardening, PlyElementWithoutPropertiesCostsNothingHoweverManyRecords) {
+  // fuzz/regressions/fuzz_ply/element_without_properties_huge_count.ply (hand-made equivalent of the fuzz_ply
+  // timeout): an element of 22,222,220,222 records without properties was skipped record by record.
+  const std::string reg =
+      std::string(HVS_SOURCE_DIR) + "/fuzz/regressions/fuzz_ply/element_without_properties_huge_count.ply";
+  // Before the fix this call ran for minutes (a regression shows as the test's timeout).
+  auto m = load_ply(reg);
+  ASSERT_TRUE(m.ok()) << m.message();
+  EXPECT_EQ(m->vertex_count(), 3u);
+  EXPECT_EQ(m->triangle_count(), 1u);
+}
+
 TEST(CoreHardening, PcdCompressedSizeIsBoundedByWhatLzfCanExpand) {
   // 100 points of 12 bytes = 1200 bytes claimed uncompressed; 4 compressed LZF bytes can give at most 352.
   std::string pcd =
