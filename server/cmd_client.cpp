@@ -13,6 +13,7 @@
 #include <thread>
 
 #include "core/bop.hpp"
+#include "core/loader_util.hpp"
 #include "server/client.hpp"
 #include "server/commands.hpp"
 #include "server/convert.hpp"
@@ -26,11 +27,9 @@ namespace {
 using Clock = std::chrono::steady_clock;
 
 Result<std::string> read_file(const std::string& path, const char* what) {
-  std::ifstream in(path, std::ios::binary);
-  if (!in) return Error{std::string(what) + " " + path + ": cannot be read"};
-  std::ostringstream ss;
-  ss << in.rdbuf();
-  return ss.str();
+  auto bytes = detail::read_file_bytes(path);
+  if (!bytes) return Error{std::string(what) + " " + bytes.message()};
+  return bytes;
 }
 
 Result<ChannelOptions> channel_options(const ClientCommandArgs& a) {

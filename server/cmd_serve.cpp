@@ -10,6 +10,7 @@
 #include <fstream>
 #include <sstream>
 
+#include "core/loader_util.hpp"
 #include "server/commands.hpp"
 #include "server/http_server.hpp"
 #include "hvs/v1/verifier.pb.h"
@@ -20,11 +21,9 @@ namespace hvs::server {
 namespace {
 
 Result<std::string> read_text(const std::string& path, const char* what) {
-  std::ifstream in(path, std::ios::binary);
-  if (!in) return Error{std::string(what) + " " + path + ": cannot be read"};
-  std::ostringstream ss;
-  ss << in.rdbuf();
-  return ss.str();
+  auto bytes = detail::read_file_bytes(path);
+  if (!bytes) return Error{std::string(what) + " " + bytes.message()};
+  return bytes;
 }
 
 Result<std::string> read_token(const std::string& path) {

@@ -7,6 +7,7 @@
 #include <fstream>
 #include <sstream>
 
+#include "core/loader_util.hpp"
 #include "core/model_io.hpp"
 #include "verify/sites.hpp"
 
@@ -15,13 +16,6 @@ namespace fs = std::filesystem;
 namespace hvs::server {
 namespace {
 
-Result<std::string> read_all(const fs::path& p) {
-  std::ifstream in(p, std::ios::binary);
-  if (!in) return Error{p.string() + ": cannot be read"};
-  std::ostringstream ss;
-  ss << in.rdbuf();
-  return ss.str();
-}
 
 Result<Model> load_file(const fs::path& p, int id, const std::string& format) {
   ModelLoadOptions o;
@@ -97,7 +91,7 @@ Result<std::unique_ptr<ModelStore>> ModelStore::open(const std::string& dir, con
                                     models.at(id).path + "; ignored");
       continue;
     }
-    auto bytes = read_all(p);
+    auto bytes = detail::read_file_bytes(p.string(), params.max_model_bytes);
     if (!bytes) {
       store->load_errors_.push_back(bytes.message());
       continue;

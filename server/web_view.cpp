@@ -13,6 +13,7 @@
 #include "app/engine.hpp"
 #include "app/overlays.hpp"
 #include "app/scene_export.hpp"
+#include "core/loader_util.hpp"
 
 namespace fs = std::filesystem;
 
@@ -41,13 +42,6 @@ HttpResponse bytes_response(std::string body, const char* type) {
   return r;
 }
 
-Result<std::string> read_file(const fs::path& p) {
-  std::ifstream in(p, std::ios::binary);
-  if (!in) return Error{p.string() + ": cannot be read"};
-  std::ostringstream ss;
-  ss << in.rdbuf();
-  return ss.str();
-}
 
 json row_major(const Pose& p) {
   json m = json::array();
@@ -297,7 +291,7 @@ HttpResponse WebView::static_file(const std::string& root, const std::string& re
   if (!safe_relative(rel)) return error(404, "/" + rel + ": not a servable path");
   const fs::path path = fs::path(root) / rel;
   if (!fs::is_regular_file(path)) return error(404, "/" + rel + ": not found");
-  auto bytes = read_file(path);
+  auto bytes = detail::read_file_bytes(path.string());
   if (!bytes) return error(500, bytes.message());
   HttpResponse res = bytes_response(std::move(*bytes), content_type_of(rel));
   res.headers["Cache-Control"] = "no-cache";
@@ -427,8 +421,8 @@ HttpResponse WebView::frame_file(const std::string& key, const std::string& file
       });
       Status st = done.get();
       if (st) {
-        auto o = read_file(base + "_overlay.png");
-        auto d = read_file(base + "_depth_error.png");
+        auto o = detail::read_file_bytes(base + "_overlay.png");
+        auto d = detail::read_file_bytes(base + "_depth_error.png");
         if (o && d) rec->overlay = std::move(*o), rec->depth_error = std::move(*d);
         else rec->picture_error = o ? d.message() : o.message();
       } else {
