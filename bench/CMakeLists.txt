@@ -20,6 +20,16 @@ add_executable(bench_match bench_match.cpp)
 target_include_directories(bench_match PRIVATE ${PROJECT_SOURCE_DIR})
 target_link_libraries(bench_match PRIVATE hvs::match hvs::warnings benchmark::benchmark)
 
+# match/ ICP per start and per pair against PCL's ICP on the same clouds (PCL only in this file, as in the tests).
+find_package(PCL 1.13 REQUIRED COMPONENTS common kdtree search registration)
+add_executable(bench_icp bench_icp.cpp)
+target_include_directories(bench_icp PRIVATE ${PROJECT_SOURCE_DIR})
+target_include_directories(bench_icp SYSTEM PRIVATE ${PCL_INCLUDE_DIRS})
+target_compile_definitions(bench_icp PRIVATE ${PCL_DEFINITIONS} HVS_SHARED_DATA="${HVS_SHARED_DATA}")
+target_compile_options(bench_icp PRIVATE -Wno-array-bounds)  # GCC 12 false positive in Eigen::umeyama via PCL
+target_link_libraries(bench_icp PRIVATE hvs::match hvs::core hvs::warnings benchmark::benchmark pcl_common pcl_kdtree
+  pcl_search pcl_registration)
+
 # server/: load generator for `hvs serve` (gRPC), with the batch CLI timed on the same work.
 add_executable(bench_serve bench_serve.cpp)
 target_include_directories(bench_serve PRIVATE ${PROJECT_SOURCE_DIR})

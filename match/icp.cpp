@@ -9,6 +9,7 @@
 #include <unordered_map>
 
 #include "match/detail/kdtree.hpp"
+#include "match/detail/nearest_grid.hpp"
 #include "match/segment.hpp"
 
 namespace hvs::match {
@@ -16,12 +17,35 @@ namespace hvs::match {
 struct IcpTarget::Impl {
   std::vector<Eigen::Vector3f> points, normals;
   detail::KdTree tree;
+  std::optional<detail::NearestGrid> grid;
   Impl(std::vector<Eigen::Vector3f> p, std::vector<Eigen::Vector3f> n)
       : points(std::move(p)), normals(std::move(n)), tree(points) {}
+  bool nearest(const Eigen::Vector3f& q, size_t& j, float& d2) const {
+    if (!grid) return tree.nearest(q, j, d2);
+    const int32_t k = grid->lookup(q);
+    if (k < 0) return false;
+    j = static_cast<size_t>(k);
+    d2 = (points[j] - q).squaredNorm();
+    return true;
+  }
 };
 
 const std::vector<Eigen::Vector3f>& IcpTarget::points() const { return impl_->points; }
 const std::vector<Eigen::Vector3f>& IcpTarget::normals() const { return impl_->normals; }
+bool IcpTarget::nearest(const Eigen::Vector3f& q, size_t& index, float& dist2) const {
+  return impl_->nearest(q, index, dist2);
+}
+bool IcpTarget::has_lookup() const { return impl_->grid.has_value(); }
+
+Result<IcpTarget> IcpTarget::with_lookup(double cell_m, double margin_m) const {
+  if (Status s = detail::require_positive("icp target: lookup cell_m", cell_m); !s) return s.error();
+  if (Status s = detail::require_positive("icp target: lookup margin_m", margin_m); !s) return s.error();
+  auto impl = std::make_shared<Impl>(impl_->points, impl_->normals);
+  impl->grid.emplace(impl->points, impl->tree, cell_m, margin_m);
+  IcpTarget t;
+  t.impl_ = std::move(impl);
+  return t;
+}
 
 std::vector<Eigen::Vector3f> pca_normals(const std::vector<Eigen::Vector3f>& pts, int k,
                                          const std::optional<Eigen::Vector3f>& viewpoint) {
@@ -131,7 +155,7 @@ Pairs pair_up(const std::vector<Eigen::Vector3f>& src, const IcpTarget::Impl& tg
     const Eigen::Vector3f p = R * ps + t;
     size_t j;
     float d2;
-    if (!tg.tree.nearest(p, j, d2) || d2 > max_d2) continue;
+    if (!tg.nearest(p, j, d2) || d2 > max_d2) continue;
     const Eigen::Vector3f& q = tg.points[j];
     const Eigen::Vector3f& n = tg.normals[j];
     if (use_eye && n.dot(eye - q) < 0) continue;  // the target surface faces away from the viewer

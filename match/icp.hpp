@@ -30,6 +30,16 @@ class IcpTarget {
                                   int pca_neighbours = 12);
   const std::vector<Eigen::Vector3f>& points() const;
   const std::vector<Eigen::Vector3f>& normals() const;
+  /// The same target with a closest-point lookup table (match/detail/nearest_grid.hpp): cells of `cell_m`
+  /// over the bounding box grown by `margin_m`. Pairing then costs one array read instead of a tree search;
+  /// the point found is within half a cell diagonal of the nearest, and none is found farther than margin_m
+  /// from the bounding box (or from every point): keep every pairing distance used with it <= margin_m.
+  /// Errors: cell or margin <= 0.
+  Result<IcpTarget> with_lookup(double cell_m, double margin_m) const;
+  bool has_lookup() const;
+  /// The nearest target point to q (index, squared distance [m^2]), through the lookup table when there is
+  /// one; false for an empty target, or outside the table.
+  bool nearest(const Eigen::Vector3f& q, size_t& index, float& dist2) const;
 
   struct Impl;
   const Impl& impl() const { return *impl_; }

@@ -42,12 +42,11 @@ pcl::PointNormal point_normal(const Eigen::Vector3f& p, const Eigen::Vector3f& n
 
 TEST(Icp, DefaultsAreValid) { EXPECT_TRUE(IcpParams{}.validate().ok()); }
 
-TEST(Icp, RecoversRandomTransformsOfTheBunny) {
-  const Model bun0 = load("bun0.pcd");
-  ASSERT_EQ(bun0.positions.size(), 397u);
-  auto target = IcpTarget::create(bun0.positions, bun0.normals);  // the file's own normals
-  ASSERT_TRUE(target.ok()) << target.message();
-  std::mt19937 rng(42);
+/// 10 random rigid transforms (10-20 degrees, 2-4 cm) of bun0 registered back onto `target` (bun0 itself):
+/// within 1 mm and 0.5 degrees, fitness > 0.99; with `strict`, also converged with an RMSE below 0.1 mm.
+static void expect_recovers_random_transforms(const std::vector<Eigen::Vector3f>& bun0, const IcpTarget& target,
+                                              unsigned seed, bool strict) {
+  std::mt19937 rng(seed);
   std::uniform_real_distribution<double> angle(10, 20), u(-1, 1), shift(0.02, 0.04);
   IcpParams p;
   p.max_correspondence_m = 0.05;
@@ -56,15 +55,77 @@ TEST(Icp, RecoversRandomTransformsOfTheBunny) {
     const Eigen::Vector3d dir = Eigen::Vector3d(u(rng), u(rng), u(rng)).normalized();
     const Pose truth{Eigen::AngleAxisd(angle(rng) * M_PI / 180, axis).toRotationMatrix(), dir * shift(rng)};
     // The source is the bunny moved by truth^-1, so truth takes it back onto the target.
-    const auto source = transformed(bun0.positions, truth.inverse());
-    auto r = icp_point_to_plane(source, *target, Pose{}, p);
+    const auto source = transformed(bun0, truth.inverse());
+    auto r = icp_point_to_plane(source, target, Pose{}, p);
     ASSERT_TRUE(r.ok()) << r.message();
-    EXPECT_TRUE(r->converged) << "trial " << trial;
     EXPECT_LT((r->T_target_source.t - truth.t).norm(), 0.001) << "trial " << trial;
     EXPECT_LT(angle_deg(r->T_target_source.R, truth.R), 0.5) << "trial " << trial;
     EXPECT_GT(r->fitness, 0.99);
+    if (!strict) continue;
+    EXPECT_TRUE(r->converged) << "trial " << trial;
     EXPECT_LT(r->inlier_rmse, 1e-4);
   }
+}
+
+TEST(Icp, RecoversRandomTransformsOfTheBunny) {
+  const Model bun0 = load("bun0.pcd");
+  ASSERT_EQ(bun0.positions.size(), 397u);
+  auto target = IcpTarget::create(bun0.positions, bun0.normals);  // the file's own normals
+  ASSERT_TRUE(target.ok()) << target.message();
+  expect_recovers_random_transforms(bun0.positions, *target, 42, true);
+}
+
+TEST(Icp, LookupTableFindsNearlyTheNearestPoint) {
+  // Two ways of filling the table, each chosen where it is cheaper: splatting the 397 points of bun0 into a fine
+  // grid with a wide margin, and a kD-tree search per cell for the 35,947 vertices of the full bunny mesh.
+  auto full = load_model(std::string(HVS_SHARED_DATA) + "/stanford_bunny_ply/bun_zipper_full_opencv_cnn3dobj.ply");
+  ASSERT_TRUE(full.ok()) << full.message();
+  struct Case {
+    Model m;
+    double cell, margin;
+    int min_same;  // of 2000 queries, answered with the very nearest point (often where points are sparse)
+  };
+  for (const Case& k : {Case{load("bun0.pcd"), 0.002, 0.02, 1000}, Case{*full, 0.004, 0.01, 100}}) {
+    const auto& pts = k.m.positions;
+    auto exact = IcpTarget::create(pts, k.m.normals);
+    ASSERT_TRUE(exact.ok()) << exact.message();
+    auto table = exact->with_lookup(k.cell, k.margin);
+    ASSERT_TRUE(table.ok()) << table.message();
+    EXPECT_TRUE(table->has_lookup());
+    EXPECT_FALSE(exact->has_lookup());
+    std::mt19937 rng(7);
+    std::uniform_int_distribution<size_t> pick(0, pts.size() - 1);
+    const float h = static_cast<float>(0.95 * k.margin / std::sqrt(3.0));  // queries within the margin of a point
+    std::uniform_real_distribution<float> u(-h, h);
+    int same = 0;
+    for (int n = 0; n < 2000; ++n) {
+      const Eigen::Vector3f q = pts[pick(rng)] + Eigen::Vector3f(u(rng), u(rng), u(rng));
+      size_t i_exact, i_table;
+      float d2_exact, d2_table;
+      ASSERT_TRUE(exact->nearest(q, i_exact, d2_exact));
+      ASSERT_TRUE(table->nearest(q, i_table, d2_table)) << pts.size() << " points, query " << n;
+      EXPECT_NEAR(d2_table, (pts[i_table] - q).squaredNorm(), 1e-9);
+      // The table's point is the nearest to q's cell centre, at most a cell diagonal farther than the nearest.
+      EXPECT_LE(std::sqrt(d2_table), std::sqrt(d2_exact) + k.cell * std::sqrt(3.0) + 1e-6);
+      same += i_table == i_exact;
+    }
+    EXPECT_GT(same, k.min_same) << pts.size() << " points";
+    size_t i;
+    float d2;
+    EXPECT_FALSE(table->nearest(Eigen::Vector3f(1, 1, 1), i, d2));  // far outside: nothing
+    EXPECT_TRUE(exact->nearest(Eigen::Vector3f(1, 1, 1), i, d2));
+    EXPECT_FALSE(exact->with_lookup(0, k.margin).ok());
+    EXPECT_FALSE(exact->with_lookup(k.cell, -1).ok());
+  }
+}
+
+TEST(Icp, RecoversRandomTransformsOfTheBunnyThroughTheLookupTable) {
+  const Model bun0 = load("bun0.pcd");
+  auto exact = IcpTarget::create(bun0.positions, bun0.normals);
+  ASSERT_TRUE(exact.ok()) << exact.message();
+  auto target = exact->with_lookup(0.002, 0.05);
+  ASSERT_TRUE(target.ok()) << target.message();
+  expect_recovers_random_transforms(bun0.positions, *target, 43, false);
 }
 
 TEST(Icp, Bun0ToBun4MatchesPcl) {
