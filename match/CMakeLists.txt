@@ -14,6 +14,7 @@ add_library(hvs_match
   resting.cpp
   candidates.cpp
   ppf.cpp
+  polish.cpp
 )
 add_library(hvs::match ALIAS hvs_match)
 target_include_directories(hvs_match PUBLIC ${PROJECT_SOURCE_DIR})

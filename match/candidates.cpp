@@ -72,6 +72,7 @@ IcpParams icp_params(const CandidateParams& p, bool fine) {
   ip.max_correspondence_m = fine ? p.fine_max_correspondence_m : p.coarse_max_correspondence_m;
   ip.max_iterations = fine ? p.fine_max_iterations : p.coarse_iterations;
   ip.reject_backfacing = p.reject_backfacing;
+  if (fine) ip.rotation_epsilon_rad = p.fine_rotation_epsilon_rad, ip.translation_epsilon_m = p.fine_translation_epsilon_m;
   return ip;
 }
 
@@ -79,6 +80,12 @@ IcpParams icp_params(const CandidateParams& p, bool fine) {
 
 Status CandidateModelParams::validate() const {
   if (Status s = detail::require_positive("candidate model: voxel_m", voxel_m); !s) return s;
+  if (Status s = detail::require_positive("candidate model: symmetry_tolerance_voxels", symmetry_tolerance_voxels); !s)
+    return s;
+  if (!(lookup_cell_m >= 0) || !std::isfinite(lookup_cell_m))
+    return Error{"candidate model: lookup_cell_m must be >= 0 (got " + std::to_string(lookup_cell_m) + ")"};
+  if (lookup_cell_m > 0)
+    if (Status s = detail::require_positive("candidate model: lookup_margin_m", lookup_margin_m); !s) return s;
   return resting.validate();
 }
 
@@ -110,6 +117,26 @@ Result<CandidateModel> CandidateModel::create(const Model& model, const Candidat
   auto target = IcpTarget::create(std::move(pts), std::move(nrm));
   if (!target) return Error{"candidate model: " + target.message()};
   m.target = std::move(target).value();
+  if (p.lookup_cell_m > 0) {
+    auto with = m.target.with_lookup(p.lookup_cell_m, p.lookup_margin_m);
+    if (!with) return Error{"candidate model: " + with.message()};
+    m.target = std::move(with).value();
+  }
+  // Shape symmetries: half turns about the model axes that leave the sample where it was.
+  for (int axis = 0; axis < 3; ++axis) {
+    const Eigen::Matrix3d S = Eigen::AngleAxisd(M_PI, Eigen::Vector3d::Unit(axis)).toRotationMatrix();
+    const auto& sp = m.target.points();
+    std::vector<float> d;
+    d.reserve(sp.size());
+    for (const auto& q : sp) {
+      size_t j;
+      float d2;
+      d.push_back(m.target.nearest((S * q.cast<double>()).cast<float>(), j, d2) ? std::sqrt(d2) : 1e9f);
+    }
+    const float tol = static_cast<float>(p.symmetry_tolerance_voxels * p.voxel_m);
+    std::sort(d.begin(), d.end());
+    if (!d.empty() && d[d.size() * 95 / 100] <= tol && d.back() <= 2 * tol) m.symmetries.push_back(S);
+  }
   m.centre_of_mass = match::centre_of_mass(model);
   auto rest = resting_orientations(model, p.resting);
   if (!rest) return rest.error();
@@ -130,6 +157,9 @@ Status CandidateParams::validate() const {
   for (auto [what, v] : {std::pair{"candidates: coarse_max_correspondence_m", coarse_max_correspondence_m},
                          {"candidates: fine_max_correspondence_m", fine_max_correspondence_m},
                          {"candidates: segment_voxel_m", segment_voxel_m},
+                         {"candidates: coarse_segment_voxel_m", coarse_segment_voxel_m},
+                         {"candidates: fine_rotation_epsilon_rad", fine_rotation_epsilon_rad},
+                         {"candidates: fine_translation_epsilon_m", fine_translation_epsilon_m},
                          {"candidates: duplicate_translation_m", duplicate_translation_m},
                          {"candidates: duplicate_rotation_rad", duplicate_rotation_rad}})
     if (Status s = detail::require_positive(what, v); !s) return s;
@@ -173,6 +203,16 @@ std::vector<Pose> start_poses(const std::vector<Eigen::Vector3f>& seg, const Can
   return out;
 }
 
+std::vector<Candidate> symmetric_twins(const Candidate& c, const CandidateModel& m) {
+  std::vector<Candidate> out;
+  for (const Eigen::Matrix3d& S : m.symmetries) {
+    Candidate twin = c;
+    twin.T_cam_model = Pose{c.T_cam_model.R * S, c.T_cam_model.t};  // the origin is on every axis
+    out.push_back(twin);
+  }
+  return out;
+}
+
 Result<Candidate> refine_candidate(const std::vector<Eigen::Vector3f>& segment_points, const CandidateModel& m,
                                    const Pose& T_cam_model, const CandidateParams& p) {
   if (Status s = p.validate(); !s) return s.error();
@@ -193,11 +233,13 @@ Result<std::vector<Candidate>> icp_candidates(const std::vector<Eigen::Vector3f>
   const auto seg = subsample(segment_points, p.segment_voxel_m);
   const Eigen::Vector3d eye = Eigen::Vector3d::Zero();  // the camera, in the segment's frame
 
-  // 1. Every start: a few coarse iterations.
+  // 1. Every start: a few coarse iterations, on a coarser sample (unless that leaves too few points).
   const std::vector<Pose> starts = start_poses(seg, m, support, p.rotations_about_normal);
+  std::vector<Eigen::Vector3f> sparse = subsample(segment_points, std::max(p.coarse_segment_voxel_m, p.segment_voxel_m));
+  if (sparse.size() < 50) sparse = seg;
   std::vector<Candidate> coarse;
   for (size_t s = 0; s < starts.size(); ++s) {
-    auto r = icp_point_to_plane(seg, m.target, starts[s].inverse(), icp_params(p, false), eye);
+    auto r = icp_point_to_plane(sparse, m.target, starts[s].inverse(), icp_params(p, false), eye);
     if (!r) return r.error();
     coarse.push_back(to_candidate(m, *r, r->iterations, static_cast<int>(s)));
   }

@@ -18,6 +18,14 @@ namespace hvs::match {
 struct CandidateModelParams {
   double voxel_m = 0.004;  ///< model sample spacing [m]
   RestingParams resting;   ///< how resting orientations are found
+  /// Closest-point lookup table of the sample (IcpTarget::with_lookup): cell side [m], 0 for none (kD-tree
+  /// searches), and its margin [m], which must cover every pairing distance used with the model (the
+  /// CandidateParams correspondences, the polish's pairs and scores).
+  double lookup_cell_m = 0.002;
+  double lookup_margin_m = 0.03;
+  /// A half turn about a model axis is a symmetry of the shape when it moves no sample point farther than
+  /// this x voxel_m from the sample (95 % of the points; all within 2x).
+  double symmetry_tolerance_voxels = 1.0;
 
   Status validate() const;
 };
@@ -28,6 +36,9 @@ struct CandidateModel {
   IcpTarget target;                           ///< sampled model points + normals (model frame)
   Eigen::Vector3d centre_of_mass = Eigen::Vector3d::Zero();
   std::vector<RestingOrientation> resting;    ///< largest faces first
+  /// Half turns S about the model's x, y or z axis (through its origin) that map the shape onto itself: a box
+  /// has three. A pose T and T * S fit a segment equally well; only colour and correlation sites tell them apart.
+  std::vector<Eigen::Matrix3d> symmetries;
 
   /// Errors: bad params, a model without vertices or normals, a hull that cannot be built.
   static Result<CandidateModel> create(const Model& model, const CandidateModelParams& params = {});
@@ -41,7 +52,10 @@ struct CandidateParams {
   double coarse_max_correspondence_m = 0.03;  ///< pairing distance of the coarse iterations [m]
   double fine_max_correspondence_m = 0.01;    ///< pairing distance of the refinement and the scores [m]
   int fine_max_iterations = 50;               ///< refinement iterations at most
-  double segment_voxel_m = 0.004;             ///< segment points are subsampled on this grid [m]
+  double segment_voxel_m = 0.004;             ///< segment points are subsampled on this grid [m] ...
+  double coarse_segment_voxel_m = 0.008;      ///< ... and for the coarse iterations of every start on this one [m]
+  double fine_rotation_epsilon_rad = 1e-4;    ///< the refinement has converged when an update turns less than
+  double fine_translation_epsilon_m = 1e-5;   ///< this and moves less than this [m]
   bool reject_backfacing = true;              ///< pair only with model points facing the camera
   double duplicate_translation_m = 0.005;     ///< refined poses closer than this ...
   double duplicate_rotation_rad = 0.0873;     ///< ... and this (5 deg) count once
@@ -77,6 +91,9 @@ std::vector<Pose> start_poses(const std::vector<Eigen::Vector3f>& segment_points
 Result<std::vector<Candidate>> icp_candidates(const std::vector<Eigen::Vector3f>& segment_points,
                                               const CandidateModel& model, const std::optional<Plane>& support,
                                               const CandidateParams& params = {});
+
+/// The candidate's twins under the model's shape symmetries (T_cam_model * S for each S), same scores.
+std::vector<Candidate> symmetric_twins(const Candidate& c, const CandidateModel& model);
 
 /// Refines a given pose with the fine ICP settings of `params` and scores it like icp_candidates does.
 Result<Candidate> refine_candidate(const std::vector<Eigen::Vector3f>& segment_points, const CandidateModel& model,

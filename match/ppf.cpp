@@ -14,8 +14,10 @@ struct PpfModel::Impl {
     uint32_t key;
     uint32_t reference;  // model reference point
     float alpha;         // angle of the pair's second point about the reference frame's x axis
+    int32_t alpha_bin;   // alpha in angle_step bins over [-pi, pi)
   };
-  std::vector<Entry> table;  // sorted by key
+  std::vector<Entry> table;       // sorted by key
+  std::vector<uint32_t> offsets;  // table entries of key k: [offsets[k], offsets[k + 1]); keys past the end: none
   double distance_step = 0, angle_step = 0;
   int angle_bins = 0;
 };
@@ -41,6 +43,9 @@ bool feature_key(const Eigen::Vector3f& p1, const Eigen::Vector3f& n1, const Eig
   key = ((fd * na + q(angle(n1, u))) * na + q(angle(n2, u))) * na + q(angle(n1, n2));
   return true;
 }
+
+// An angle in [-pi, pi] as its bin of `step` radians counted from -pi.
+int32_t alpha_bin(double a, double step) { return static_cast<int32_t>(std::floor((a + kPi) / step)); }
 
 // The local frame of a reference point (section 3.3): p to the origin, n onto +x.
 struct RefFrame {
@@ -98,10 +103,15 @@ Result<PpfModel> PpfModel::create(const Model& model, const PpfParams& p) {
     for (size_t j = 0; j < n; ++j) {
       uint32_t key;
       if (i == j || !feature_key(impl->points[i], impl->normals[i], impl->points[j], impl->normals[j], *impl, key)) continue;
-      impl->table.push_back({key, static_cast<uint32_t>(i), f.alpha(impl->points[j])});
+      const float a = f.alpha(impl->points[j]);
+      impl->table.push_back({key, static_cast<uint32_t>(i), a, alpha_bin(a, p.angle_step_rad)});
     }
   }
   std::sort(impl->table.begin(), impl->table.end(), [](const auto& a, const auto& b) { return a.key < b.key; });
+  // Keys are dense (distance bin x three angle bins), so a plain offset array finds a key's entries.
+  impl->offsets.assign(impl->table.empty() ? 1 : impl->table.back().key + 2, 0);
+  for (const auto& e : impl->table) ++impl->offsets[e.key + 1];
+  for (size_t k = 1; k < impl->offsets.size(); ++k) impl->offsets[k] += impl->offsets[k - 1];
   PpfModel m;
   m.model_id_ = model.id, m.diameter_ = model.diameter, m.params_ = p;
   m.impl_ = std::move(impl);
@@ -133,30 +143,38 @@ Result<std::vector<Candidate>> ppf_candidates(const std::vector<Eigen::Vector3f>
   };
   std::vector<Vote> votes;
   const int n_alpha = static_cast<int>(std::ceil(2 * kPi / p.angle_step_rad));
-  std::vector<int> acc(m.points.size() * n_alpha);
+  std::vector<int> acc(m.points.size() * n_alpha);  // zero between references: only touched cells are reset
+  std::vector<uint32_t> touched;
   std::vector<std::pair<size_t, float>> nb;
   for (size_t r = 0; r < seg.size(); r += static_cast<size_t>(p.scene_reference_sampling)) {
-    std::fill(acc.begin(), acc.end(), 0);
     const RefFrame fs(seg[r], normals[r]);
     tree.radius(seg[r], static_cast<float>(ppf.diameter()), nb);
+    int best_votes = 0;
+    size_t cell = 0;  // the first cell to reach the most votes
     for (const auto& [i, d2] : nb) {
       uint32_t key;
-      if (i == r || !feature_key(seg[r], normals[r], seg[i], normals[i], m, key)) continue;
-      const float alpha_s = fs.alpha(seg[i]);
-      auto lo = std::lower_bound(m.table.begin(), m.table.end(), key, [](const auto& e, uint32_t k) { return e.key < k; });
-      for (; lo != m.table.end() && lo->key == key; ++lo) {
-        double a = alpha_s - lo->alpha;  // rotation about x taking the model pair onto the scene pair
-        a -= 2 * kPi * std::floor((a + kPi) / (2 * kPi));  // wrap into [-pi, pi)
-        const int bin = std::clamp(static_cast<int>((a + kPi) / p.angle_step_rad), 0, n_alpha - 1);
-        ++acc[lo->reference * n_alpha + bin];
+      if (i == r || !feature_key(seg[r], normals[r], seg[i], normals[i], m, key) || key + 1 >= m.offsets.size()) continue;
+      // The rotation about x taking the model pair onto the scene pair is alpha_s - alpha_m: with both angles
+      // binned (Drost et al., section 3.5) its bin is the difference of theirs, wrapped round the circle.
+      // Bins count from -pi, so the difference is offset by half a turn (n_alpha / 2 bins); + n_alpha keeps it >= 0.
+      const int32_t bin_s = alpha_bin(fs.alpha(seg[i]), p.angle_step_rad) + n_alpha + n_alpha / 2;
+      for (uint32_t e = m.offsets[key]; e < m.offsets[key + 1]; ++e) {
+        const auto& entry = m.table[e];
+        int32_t bin = bin_s - entry.alpha_bin;  // in [n_alpha / 2, 2.5 n_alpha]
+        if (bin >= n_alpha) bin -= n_alpha;
+        if (bin >= n_alpha) bin -= n_alpha;
+        bin = std::clamp(bin, 0, n_alpha - 1);
+        const uint32_t c = entry.reference * static_cast<uint32_t>(n_alpha) + static_cast<uint32_t>(bin);
+        if (acc[c]++ == 0) touched.push_back(c);
+        if (acc[c] > best_votes || (acc[c] == best_votes && c < cell)) best_votes = acc[c], cell = c;
       }
     }
-    const auto best = std::max_element(acc.begin(), acc.end());
-    if (*best == 0) continue;
-    const size_t cell = static_cast<size_t>(best - acc.begin());
+    for (uint32_t c : touched) acc[c] = 0;
+    touched.clear();
+    if (best_votes == 0) continue;
     const size_t mr = cell / n_alpha;
     const double alpha = (static_cast<double>(cell % n_alpha) + 0.5) * p.angle_step_rad - kPi;
-    votes.push_back({pose_from(fs, RefFrame(m.points[mr], m.normals[mr]), alpha), *best});
+    votes.push_back({pose_from(fs, RefFrame(m.points[mr], m.normals[mr]), alpha), best_votes});
   }
 
   // Section 3.4: pose clustering; clusters ranked by their summed votes, represented by their best pose.

@@ -15,7 +15,7 @@ struct PpfParams {
   double scene_voxel_fraction = 0.04;      ///< segment sample spacing, x model diameter
   double angle_step_rad = 0.2094;          ///< feature angle discretisation (12 deg)
   double distance_step_fraction = 0.04;    ///< feature distance discretisation, x model diameter
-  int scene_reference_sampling = 2;        ///< every n-th segment point is a reference point
+  int scene_reference_sampling = 5;        ///< every n-th segment point is a reference point (Drost et al.: 1/5)
   double position_cluster_fraction = 0.1;  ///< poses closer than this (x diameter) ...
   double rotation_cluster_rad = 0.5236;    ///< ... and this (30 deg) vote together
   int normal_neighbours = 12;              ///< PCA neighbourhood of the segment normals

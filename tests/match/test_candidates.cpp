@@ -46,6 +46,34 @@ TEST(Candidates, LeaningBoxDoesNotStandOnItsEnds) {
   }
 }
 
+TEST(Candidates, ShapeSymmetriesOfABoxButNotOfAWedge) {
+  auto box = CandidateModel::create(test::make_box(6, 0.05, 0.04, 0.02));
+  ASSERT_TRUE(box.ok()) << box.message();
+  EXPECT_EQ(box->symmetries.size(), 3u);  // half turns about x, y and z
+  Candidate c;
+  c.model_id = 6;
+  c.fitness = 0.9;
+  c.T_cam_model = {Eigen::AngleAxisd(0.3, Eigen::Vector3d(1, 2, 3).normalized()).toRotationMatrix(),
+                   Eigen::Vector3d(0.1, 0, 0.6)};
+  const auto twins = symmetric_twins(c, *box);
+  ASSERT_EQ(twins.size(), 3u);
+  for (const Candidate& t : twins) {
+    EXPECT_NEAR(Eigen::AngleAxisd(c.T_cam_model.R.transpose() * t.T_cam_model.R).angle(), M_PI, 1e-9);
+    EXPECT_EQ(t.T_cam_model.t, c.T_cam_model.t);
+    EXPECT_EQ(t.fitness, 0.9);
+  }
+  // The same box with its top sloping down to half height at +x: no half turn maps it onto itself.
+  Model wedge = test::make_box(7, 0.05, 0.04, 0.02);
+  for (auto& p : wedge.positions)
+    if (p.x() > 0 && p.z() > 0) p.z() = 0;
+  wedge.normals.clear();
+  ASSERT_TRUE(finalize_model(wedge, "wedge").ok());
+  auto w = CandidateModel::create(wedge);
+  ASSERT_TRUE(w.ok()) << w.message();
+  EXPECT_TRUE(w->symmetries.empty());
+  EXPECT_TRUE(symmetric_twins(c, *w).empty());
+}
+
 TEST(Candidates, StartsStandOnThePlaneAndIcpFindsTheBox) {
   const Model box = test::make_box(3, 0.06, 0.04, 0.025);
   auto model = CandidateModel::create(box, {.voxel_m = 0.004});
