@@ -6,14 +6,19 @@
 #include <Eigen/Geometry>
 
 #include <algorithm>
+#include <atomic>
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
 #include <map>
+#include <mutex>
 #include <memory>
 #include <optional>
 #include <set>
 #include <sstream>
+#include <thread>
+#include <functional>
+#include <numeric>
 
 #include "app/commands.hpp"
 #include "app/dataset_models.hpp"
@@ -22,12 +27,12 @@
 #include "core/glb_writer.hpp"
 #include "app/overlays.hpp"
 #include "app/progress.hpp"
-#include "app/recognize_polish.hpp"
 #include "app/verify_report.hpp"
 #include "match/candidates.hpp"
 #include "match/change_detection.hpp"
 #include "match/cluster.hpp"
 #include "match/plane.hpp"
+#include "match/polish.hpp"
 #include "match/ppf.hpp"
 #include "match/world_segmentation.hpp"
 #include "verify/sites.hpp"
@@ -63,6 +68,15 @@ struct RecognizeParams {
   double min_extent_fraction = 0.15;  ///< ... nor one that reaches less than this x diameter
   match::CandidateModelParams candidate_model;  ///< the generators' model sample (4 mm)
   double polish_voxel_m = 0.0025;               ///< the polish's denser one: 4 mm leaves a millimetre of bias
+  double polish_segment_voxel_m = 0.0025;       ///< the segment sample the polish pairs with [m]
+  int polish_extra = 2;                         ///< candidates polished per pair: top_k + this
+  int threads = 0;                              ///< (segment, model) pairs in parallel; 0: one per core
+  int explain_rounds = 2;                       ///< times the unexplained rest of segments is tried again
+  double explain_distance_m = 0.01;             ///< a point within this of an accepted object is explained [m]
+  double twins_above_score = 0.8;              ///< candidates with fitness x coverage above this get their
+                                                ///< symmetric twins (match::symmetric_twins)
+  double ppf_below_score = 0.7;                 ///< point-pair features run on a segment where no model's best
+                                                ///< ICP candidate has fitness x model coverage above this
   match::CandidateParams candidates = [] {
     match::CandidateParams c;
     c.refine_best = 6;  // a box seen from above fits equally well turned by 180 degrees: keep both and more
@@ -70,7 +84,7 @@ struct RecognizeParams {
     return c;
   }();
   match::PpfParams ppf;
-  PolishParams polish;
+  match::PolishParams polish;
 };
 
 struct CandidateRecord {
@@ -97,6 +111,8 @@ struct RecognizedImage {
   size_t plane_inliers = 0;
   std::vector<match::Segment> segments;
   std::vector<Eigen::Vector3d> centroids;
+  std::vector<int> parents;  ///< per segment: the segment it was left over from when explaining away, else -1
+  std::vector<bool> explained;  ///< per segment: its unexplained rest has been made into new segments
   std::vector<CandidateRecord> candidates;
   std::vector<SkippedPair> skipped;
   std::vector<std::string> warnings;  ///< per (segment, model) generator failures
@@ -243,7 +259,7 @@ Status segment_image(RecognizedImage& im, const Frame& frame, const std::optiona
   return {};
 }
 
-/// A model prepared for the generators; its PPF table is built on first use.
+/// A model prepared for the generators; its PPF table is built on first use (under `ppf_mutex`).
 struct MatchModel {
   const Model* model = nullptr;
   match::CandidateModel icp;
@@ -259,10 +275,92 @@ bool better(const match::Candidate& a, const match::Candidate& b) {
   return std::abs(sa - sb) > 1e-3 ? sa > sb : a.inlier_rmse < b.inlier_rmse;
 }
 
-/// Step 2: candidates for every (segment, model): multi-start ICP, and point-pair features where no ICP
-/// refinement converged; the best top_k (fitness, then RMSE) of each pair are kept.
-void generate_candidates(RecognizedImage& im, std::map<int, MatchModel>& models, const RecognizeParams& p) {
-  for (size_t s = 0; s < im.segments.size(); ++s) {
+/// Two candidates within the generators' duplicate distance (translation and rotation) count as one pose.
+bool same_pose(const match::Candidate& a, const match::Candidate& b, const match::CandidateParams& p) {
+  return (a.T_cam_model.t - b.T_cam_model.t).norm() < p.duplicate_translation_m &&
+         Eigen::AngleAxisd(a.T_cam_model.R.transpose() * b.T_cam_model.R).angle() < p.duplicate_rotation_rad;
+}
+
+/// Best first (`better`), poses within the generators' duplicate distance of a better one dropped, at most `keep`.
+void best_unique(std::vector<match::Candidate>& found, const match::CandidateParams& p, size_t keep) {
+  std::stable_sort(found.begin(), found.end(), better);
+  std::vector<match::Candidate> unique;
+  for (const match::Candidate& k : found) {
+    if (unique.size() >= keep) break;
+    const bool dup =
+        std::any_of(unique.begin(), unique.end(), [&](const match::Candidate& u) { return same_pose(u, k, p); });
+    if (!dup) unique.push_back(k);
+  }
+  found = std::move(unique);
+}
+
+/// The PPF table of a model, built by the first pair that needs it.
+const match::PpfModel* ppf_table(MatchModel& m, const match::PpfParams& params, std::mutex& mutex, std::string& why) {
+  std::lock_guard<std::mutex> lock(mutex);
+  if (!m.ppf_tried) {
+    m.ppf_tried = true;
+    auto ppf = match::PpfModel::create(*m.model, params);
+    if (ppf) m.ppf = std::move(ppf).value();
+    else m.ppf_error = ppf.message();
+  }
+  why = m.ppf_error;
+  return m.ppf ? &*m.ppf : nullptr;
+}
+
+/// fitness x model coverage of the best candidate (0 for none).
+double best_fit(const std::vector<match::Candidate>& found) {
+  return std::accumulate(found.begin(), found.end(), 0.0,
+                         [](double b, const match::Candidate& k) { return std::max(b, k.fitness * k.model_coverage); });
+}
+
+/// The rest of one (segment, model) pair after its multi-start ICP: point-pair features when `with_ppf` (no
+/// model's ICP fitted the segment well), then the best few polished (match/polish.hpp) on the segment's polish
+/// sample, and the symmetric twins of those that fit.
+void finish_pair(std::vector<match::Candidate>& found, const match::Segment& segment, const match::IcpTarget& polish_points,
+                 bool with_ppf, MatchModel& m, const RecognizeParams& p, std::mutex& ppf_mutex, const std::string& what,
+                 std::vector<std::string>& warnings) {
+  if (with_ppf) {
+    std::string why;
+    if (const match::PpfModel* table = ppf_table(m, p.ppf, ppf_mutex, why)) {
+      auto more = match::ppf_candidates(segment.points, *table, m.icp, p.candidates);
+      if (more) found.insert(found.end(), more->begin(), more->end());
+      else warnings.push_back(what + ": PPF: " + more.message());
+    } else {
+      warnings.push_back(what + ": no PPF table: " + why);
+    }
+  }
+  // Only the best few are worth polishing; poses that end up within the generators' duplicate distance of a
+  // better one count once.
+  best_unique(found, p.candidates, static_cast<size_t>(p.candidates.top_k + p.polish_extra));
+  match::PolishParams pp = p.polish;
+  pp.score_distance_m = p.candidates.fine_max_correspondence_m;
+  for (match::Candidate& k : found) k = match::polish_candidate(polish_points, m.dense, k, pp);
+  best_unique(found, p.candidates, static_cast<size_t>(p.candidates.top_k));
+  // A box fits as well turned half round: for candidates that fit, their twins under the model's shape
+  // symmetries join them, and colour and correlation sites choose in the verification.
+  const size_t n = found.size();
+  for (size_t i = 0; i < n; ++i) {
+    if (found[i].fitness * found[i].model_coverage < p.twins_above_score) continue;
+    for (const match::Candidate& twin : match::symmetric_twins(found[i], m.icp)) {
+      const bool dup = std::any_of(found.begin(), found.end(),
+                                   [&](const match::Candidate& u) { return same_pose(u, twin, p.candidates); });
+      if (!dup) found.push_back(twin);
+    }
+  }
+}
+
+/// Step 2: candidates for every (segment, model) that fits, on `threads` threads (0: one per core); the pairs'
+/// candidates are appended in (segment, model) order whatever the threads do.
+void generate_candidates(RecognizedImage& im, std::map<int, MatchModel>& models, const RecognizeParams& p,
+                         size_t first_segment = 0) {
+  struct Pair {
+    int segment = 0;
+    MatchModel* model = nullptr;
+    std::vector<match::Candidate> found;
+    std::vector<std::string> warnings;
+  };
+  std::vector<Pair> pairs;
+  for (size_t s = first_segment; s < im.segments.size(); ++s) {
     const auto& pts = im.segments[s].points;
     const double extent = extent_of(pts, im.centroids[s]);
     const int seg = static_cast<int>(s);
@@ -279,52 +377,121 @@ void generate_candidates(RecognizedImage& im, std::map<int, MatchModel>& models,
         im.skipped.push_back({seg, id, buf});
         continue;
       }
-      const std::string what = "segment " + std::to_string(s) + ", obj_id " + std::to_string(id);
-      std::vector<match::Candidate> found;
-      auto icp = match::icp_candidates(pts, m.icp, im.plane, p.candidates);
-      if (icp) found = std::move(icp).value();
-      else im.warnings.push_back(what + ": ICP: " + icp.message());
-      if (std::none_of(found.begin(), found.end(), [](const match::Candidate& k) { return k.converged; })) {
-        if (!m.ppf_tried) {
-          m.ppf_tried = true;
-          auto ppf = match::PpfModel::create(*m.model, p.ppf);
-          if (ppf) m.ppf = std::move(ppf).value();
-          else m.ppf_error = ppf.message();
-        }
-        if (m.ppf) {
-          auto more = match::ppf_candidates(pts, *m.ppf, m.icp, p.candidates);
-          if (more) found.insert(found.end(), more->begin(), more->end());
-          else im.warnings.push_back(what + ": PPF: " + more.message());
-        } else {
-          im.warnings.push_back(what + ": no PPF table: " + m.ppf_error);
-        }
-      }
-      // Polished (app/recognize_polish.hpp) on the generators' own segment sample; poses that end up within
-      // the generators' duplicate distance of a better one count once.
-      PolishParams pp = p.polish;
-      pp.score_distance_m = p.candidates.fine_max_correspondence_m;
-      for (match::Candidate& k : found) k = polish_candidate(pts, m.dense, k, pp);
-      std::sort(found.begin(), found.end(), better);
-      std::vector<match::Candidate> unique;
-      for (const match::Candidate& k : found) {
-        const bool dup = std::any_of(unique.begin(), unique.end(), [&](const match::Candidate& u) {
-          return (u.T_cam_model.t - k.T_cam_model.t).norm() < p.candidates.duplicate_translation_m &&
-                 Eigen::AngleAxisd(u.T_cam_model.R.transpose() * k.T_cam_model.R).angle() <
-                     p.candidates.duplicate_rotation_rad;
-        });
-        if (!dup) unique.push_back(k);
-      }
-      found = std::move(unique);
-      if (static_cast<int>(found.size()) > p.candidates.top_k) found.resize(p.candidates.top_k);
-      for (match::Candidate& k : found) {
-        CandidateRecord r;
-        r.id = static_cast<int>(im.candidates.size());
-        r.segment = seg;
-        r.c = k;
-        im.candidates.push_back(r);
-      }
+      pairs.push_back({seg, &m, {}, {}});
     }
   }
+  // Each segment's polish sample with its lookup table, built once for all its pairs (in parallel, below).
+  std::vector<std::optional<match::IcpTarget>> polish_points(im.segments.size());
+  auto polish_sample = [&](size_t s) {
+    if (s < first_segment) return;
+    std::vector<Eigen::Vector3f> pts;
+    for (int i : match::voxel_subsample(im.segments[s].points, p.polish_segment_voxel_m))
+      pts.push_back(im.segments[s].points[i]);
+    std::vector<Eigen::Vector3f> normals(pts.size(), Eigen::Vector3f::UnitZ());  // the polish uses none
+    auto t = match::IcpTarget::create(std::move(pts), std::move(normals));
+    if (t) t = t->with_lookup(0.002, std::max(p.polish.max_pair_m, p.candidates.fine_max_correspondence_m));
+    if (t) polish_points[s] = std::move(t).value();
+  };
+  std::mutex ppf_mutex;
+  std::atomic<size_t> next{0};
+  auto work = [&] {
+    for (size_t k = next++; k < polish_points.size(); k = next++) polish_sample(k);
+  };
+  auto what = [&](const Pair& pr) {
+    return "segment " + std::to_string(pr.segment) + ", obj_id " + std::to_string(pr.model->icp.model_id);
+  };
+  auto icp_work = [&] {
+    for (size_t k = next++; k < pairs.size(); k = next++) {
+      Pair& pr = pairs[k];
+      auto icp = match::icp_candidates(im.segments[pr.segment].points, pr.model->icp, im.plane, p.candidates);
+      if (icp) pr.found = std::move(icp).value();
+      else pr.warnings.push_back(what(pr) + ": ICP: " + icp.message());
+    }
+  };
+  // Point-pair features for the segments that no model's ICP starts fitted well.
+  std::vector<double> segment_best(im.segments.size(), 0.0);
+  auto finish_work = [&] {
+    for (size_t k = next++; k < pairs.size(); k = next++) {
+      Pair& pr = pairs[k];
+      if (!polish_points[pr.segment]) {
+        pr.warnings.push_back(what(pr) + ": the segment has too few points for its polish sample");
+        pr.found.clear();
+        continue;
+      }
+      finish_pair(pr.found, im.segments[pr.segment], *polish_points[pr.segment],
+                  segment_best[pr.segment] < p.ppf_below_score, *pr.model, p, ppf_mutex, what(pr), pr.warnings);
+    }
+  };
+  const unsigned cores = std::max(1u, std::thread::hardware_concurrency());
+  const size_t n_threads = std::max<size_t>(1, p.threads > 0 ? static_cast<size_t>(p.threads) : cores);
+  auto run = [&](const std::function<void()>& f) {
+    next = 0;
+    std::vector<std::thread> threads;
+    for (size_t t = 1; t < n_threads; ++t) threads.emplace_back(f);
+    f();
+    for (std::thread& t : threads) t.join();
+  };
+  run(work);
+  run(icp_work);
+  for (const Pair& pr : pairs) segment_best[pr.segment] = std::max(segment_best[pr.segment], best_fit(pr.found));
+  run(finish_work);
+  for (Pair& pr : pairs) {
+    for (std::string& w : pr.warnings) im.warnings.push_back(std::move(w));
+    for (match::Candidate& k : pr.found) {
+      CandidateRecord r;
+      r.id = static_cast<int>(im.candidates.size());
+      r.segment = pr.segment;
+      r.c = k;
+      im.candidates.push_back(r);
+    }
+  }
+}
+
+/// Explaining away: the points of each segment that no accepted object explains (none of the object's model
+/// sample points within explain_distance_m), clustered again; clusters of at least min_segment_points become new
+/// segments (appended, with their centroids), each remembering the segment it came from.
+Status add_unexplained_segments(RecognizedImage& im, const std::vector<HypothesisResult>& results,
+                                const std::map<int, MatchModel>& models, int width, const RecognizeParams& p) {
+  std::vector<std::vector<const HypothesisResult*>> accepted(im.segments.size());
+  for (const HypothesisResult& r : results)
+    if (r.verdict.accepted) accepted[im.candidates[r.index].segment].push_back(&r);
+  const float max_d2 = static_cast<float>(p.explain_distance_m * p.explain_distance_m);
+  const size_t n_segments = im.segments.size();
+  im.explained.resize(n_segments, false);
+  for (size_t s = 0; s < n_segments; ++s) {
+    if (accepted[s].empty() || im.explained[s]) continue;
+    im.explained[s] = true;  // once: its rest, if any, is in the new segments
+    const match::Segment& seg = im.segments[s];
+    std::vector<Eigen::Vector3f> rest;
+    std::vector<int> rest_pixels;
+    for (size_t i = 0; i < seg.points.size(); ++i) {
+      bool explained = false;
+      for (const HypothesisResult* r : accepted[s]) {
+        const match::CandidateModel& m = models.at(r->hypothesis.model_id).dense;
+        const Eigen::Vector3f q = (r->hypothesis.T_cam_model.inverse() * seg.points[i].cast<double>()).cast<float>();
+        size_t j;
+        float d2;
+        if (m.target.nearest(q, j, d2) && d2 <= max_d2) {
+          explained = true;
+          break;
+        }
+      }
+      if (!explained) rest.push_back(seg.points[i]), rest_pixels.push_back(seg.pixels[i]);
+    }
+    if (rest.size() < p.min_segment_points) continue;
+    auto parts = cluster_segments(rest, rest_pixels, width, p.cluster);
+    if (!parts) return parts.error();
+    for (match::Segment& part : *parts) {
+      if (part.points.size() < p.min_segment_points) continue;
+      im.centroids.push_back(centroid_of(part.points));
+      im.parents.resize(im.segments.size(), -1);
+      im.parents.push_back(static_cast<int>(s));
+      im.segments.push_back(std::move(part));
+    }
+  }
+  im.parents.resize(im.segments.size(), -1);
+  im.explained.resize(im.segments.size(), false);
+  return {};
 }
 
 const char* generator_name(match::Generator g) {
@@ -358,7 +525,8 @@ json image_report(const RecognizedImage& im) {
                         {"pixels", g.pixels.size()},
                         {"points", g.points.size()},
                         {"rect", rect_json(g.rect)},
-                        {"centroid_mm", {1e3 * c.x(), 1e3 * c.y(), 1e3 * c.z()}}});
+                        {"centroid_mm", {1e3 * c.x(), 1e3 * c.y(), 1e3 * c.z()}},
+                        {"left_over_from", s < im.parents.size() && im.parents[s] >= 0 ? json(im.parents[s]) : json(nullptr)}});
   }
   j["segments"] = segments;
   json cands = json::array();
@@ -428,6 +596,8 @@ json params_report(const RecognizeParams& p) {
           {"min_extent_fraction", p.min_extent_fraction},
           {"polish",
            {{"model_voxel_m", p.polish_voxel_m},
+            {"segment_voxel_m", p.polish_segment_voxel_m},
+            {"candidates_polished_per_pair", c.top_k + p.polish_extra},
             {"max_pair_m", p.polish.max_pair_m},
             {"max_iterations", p.polish.max_iterations},
             {"min_view_cos", p.polish.min_view_cos},
@@ -441,7 +611,15 @@ json params_report(const RecognizeParams& p) {
             {"coarse_max_correspondence_m", c.coarse_max_correspondence_m},
             {"fine_max_correspondence_m", c.fine_max_correspondence_m},
             {"fine_max_iterations", c.fine_max_iterations},
-            {"segment_voxel_m", c.segment_voxel_m}}}};
+            {"segment_voxel_m", c.segment_voxel_m},
+            {"coarse_segment_voxel_m", c.coarse_segment_voxel_m},
+            {"fine_rotation_epsilon_rad", c.fine_rotation_epsilon_rad},
+            {"fine_translation_epsilon_m", c.fine_translation_epsilon_m}}},
+          {"ppf_below_score", p.ppf_below_score},
+          {"explain_rounds", p.explain_rounds},
+          {"explain_distance_m", p.explain_distance_m},
+          {"twins_above_score", p.twins_above_score},
+          {"threads", p.threads}};
 }
 
 /// The overlay: segments tinted, accepted objects outlined with their score and sites.
@@ -634,6 +812,8 @@ int run_recognize(const RecognizeCommandArgs& args) {
     }
     match::CandidateModelParams dense_params = params.candidate_model;
     dense_params.voxel_m = params.polish_voxel_m;
+    dense_params.lookup_cell_m = 0.002;
+    dense_params.lookup_margin_m = std::max(params.polish.max_pair_m, params.candidates.fine_max_correspondence_m);
     auto cm = match::CandidateModel::create(loaded.models.at(m.id), params.candidate_model);
     auto dense = cm ? match::CandidateModel::create(loaded.models.at(m.id), dense_params) : cm;
     if (!cm || !dense) {
@@ -719,20 +899,28 @@ int run_recognize(const RecognizeCommandArgs& args) {
     generate_candidates(im, match_models, params);
     im.candidates_s = seconds_since(t_cand);
 
-    // 3. The scene search over all of them.
+    // 3. The scene search over all of them; then what the accepted objects leave of their segments (touching
+    // objects that clustered into one segment) becomes new segments with their own candidates, and the search
+    // runs again over everything, up to explain_rounds times.
     const auto t_verify = Clock::now();
     std::vector<Hypothesis> hyps;
-    for (const CandidateRecord& r : im.candidates) hyps.push_back({r.c.model_id, r.c.T_cam_model, r.c.fitness});
-    SceneParams sp = scene_params;
-    if (im.plane) sp.support = SupportPlane{im.plane->normal, im.plane->d};
     std::vector<HypothesisResult> results;
     ImageRecord& rec = im.verification;
     rec.scene_id = im.scene_id, rec.im_id = im.im_id;
-    if (!hyps.empty()) {
+    rec.scene = SceneRecord{};
+    bool failed = false;
+    double more_candidates_s = 0;  // candidates of the later rounds: counted in candidates_s, not verify_s
+    for (int round = 0;; ++round) {
+      hyps.clear();
+      for (const CandidateRecord& r : im.candidates) hyps.push_back({r.c.model_id, r.c.T_cam_model, r.c.fitness});
+      SceneParams sp = scene_params;
+      if (im.plane) sp.support = SupportPlane{im.plane->normal, im.plane->d};
+      if (hyps.empty()) break;
       auto sv = verify_scene(*engine->backend, library, *frame, hyps, vparams, sp, search_params);
       if (!sv) {
         fail(dataset->scene_dir(im.scene_id), "verification: " + sv.message());
-        continue;
+        failed = true;
+        break;
       }
       SceneRecord scene;
       scene.score = sv->search.score;
@@ -747,10 +935,20 @@ int run_recognize(const RecognizeCommandArgs& args) {
       scene.support = sv->problem.support;
       rec.scene = std::move(scene);
       results = std::move(sv->results);
-    } else {
-      rec.scene = SceneRecord{};
+      if (round >= params.explain_rounds) break;
+      const size_t first_new = im.segments.size();
+      if (Status st = add_unexplained_segments(im, results, match_models, frame->camera.width, params); !st) {
+        im.warnings.push_back("explaining away: " + st.message());
+        break;
+      }
+      if (im.segments.size() == first_new) break;
+      const auto t_more = Clock::now();
+      generate_candidates(im, match_models, params, first_new);
+      more_candidates_s += seconds_since(t_more);
+      im.candidates_s += seconds_since(t_more);
     }
-    im.verify_s = rec.verify_s = seconds_since(t_verify);
+    if (failed) continue;
+    im.verify_s = rec.verify_s = seconds_since(t_verify) - more_candidates_s;
     im.time_s = rec.time_s = seconds_since(t_image);
     rec.load_s = im.load_s;
     rec.verified = true;

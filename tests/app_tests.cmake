@@ -15,3 +15,6 @@ hvs_add_test(test_cli_recognize SOURCES app/test_cli_recognize.cpp
   LIBS GTest::gmock hvs::core nlohmann_json::nlohmann_json opencv_core opencv_imgcodecs)
 add_dependencies(test_cli_recognize hvs)
 target_compile_definitions(test_cli_recognize PRIVATE HVS_CLI="$<TARGET_FILE:hvs>")
+hvs_add_test(test_cli_recognize_real SOURCES app/test_cli_recognize_real.cpp LIBS hvs::core)
+add_dependencies(test_cli_recognize_real hvs)
+target_compile_definitions(test_cli_recognize_real PRIVATE HVS_CLI="$<TARGET_FILE:hvs>")

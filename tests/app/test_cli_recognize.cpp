@@ -3,7 +3,8 @@
 //
 // A results row matches a ground-truth object (scene_gt.json) when it has the same obj_id, its translation is
 // within 1 cm and its rotation within 10 degrees. Symmetries: the roller (obj 2) is a cylinder about its model y
-// axis (the axle), so only the direction of that axis is compared (angle between R_est * y and R_gt * y); the
+// axis (the axle) and the same end for end, so only the line of that axis is compared (angle between the lines
+// R_est * y and R_gt * y); the
 // base (1), the cover (3) and the label box (4, whose label breaks its box symmetry) are compared with the full
 // geodesic angle -- a box turned by 180 degrees is a wrong pose, not a symmetric one.
 #include <gmock/gmock.h>
@@ -83,8 +84,9 @@ Match match_ground_truth(const fs::path& csv) {
     for (const BopGtEntry& g : gt->at(1)) {
       if (g.obj_id != row.hypothesis.model_id) continue;
       const double dt = (e.t - g.T_cam_model.t).norm();
+      // The roller (obj 2) is a solid of revolution about its axle (y) and the same end for end: its axle as a line.
       const double dr = g.obj_id == 2
-                            ? std::acos(std::clamp((e.R * Eigen::Vector3d::UnitY()).dot(g.T_cam_model.R * Eigen::Vector3d::UnitY()), -1.0, 1.0))
+                            ? std::acos(std::clamp(std::abs((e.R * Eigen::Vector3d::UnitY()).dot(g.T_cam_model.R * Eigen::Vector3d::UnitY())), 0.0, 1.0))
                             : Eigen::AngleAxisd(e.R.transpose() * g.T_cam_model.R).angle();
       std::snprintf(buf, sizeof buf, "row obj %d score %.2f: %.1f mm, %.1f deg%s\n", g.obj_id, row.hypothesis.prior_score,
                     1e3 * dt, dr * 180 / M_PI, g.obj_id == 2 ? " (axis)" : "");
@@ -134,13 +136,12 @@ TEST(CliRecognize, DemoWithBeforeFrameOnTheCpu) {
   EXPECT_THAT(r.output, HasSubstr("scene 1 image 1: change_detection, 4 segment(s)"));
   const Match m = match_ground_truth(dir / "r.csv");
   std::printf("%s", m.detail.c_str());
-  // What it achieves today (see README.md, "hvs recognize"): the base and the roller are found; the cover comes out
-  // turned by 180 degrees and the label box's poses are a few millimetres off along its length, so its label
-  // sites reject it and a wrong base fills its segment.
+  // What it achieves today (see README.md, "hvs recognize"): the base, the roller and the label box are found,
+  // nothing else; the cover's candidates are turned by 180 degrees or some degrees off, and fail its sites.
   EXPECT_TRUE(m.matched.count(1)) << m.detail;
   EXPECT_TRUE(m.matched.count(2)) << m.detail;
-  EXPECT_GE(m.matched.size(), 2u) << m.detail;
-  EXPECT_LE(m.rows, 4) << "one object per segment at most";
+  EXPECT_TRUE(m.matched.count(4)) << m.detail;
+  EXPECT_EQ(static_cast<size_t>(m.rows), m.matched.size()) << "no object that is not there\n" << m.detail;
   const json rep = read_json(dir / "r.json");
   expect_report_structure(rep, "change_detection");
   EXPECT_THAT(rep["images"][0]["segmentation"]["source"].get<std::string>(), HasSubstr("depth_before/000001.png"));
@@ -181,10 +182,11 @@ TEST(CliRecognize, DemoWithoutBeforeFrameUsesTheSupportPlane) {
   ASSERT_EQ(r.code, 0) << r.output;
   const Match m = match_ground_truth(dir / "r.csv");
   std::printf("%s", m.detail.c_str());
-  // Today: the base and the cover (the roller's candidates fail their sites, the box as above).
+  // Today: as with the before frame, the base, the roller and the label box.
   EXPECT_TRUE(m.matched.count(1)) << m.detail;
-  EXPECT_GE(m.matched.size(), 2u) << m.detail;
-  EXPECT_LE(m.rows, 4);
+  EXPECT_TRUE(m.matched.count(2)) << m.detail;
+  EXPECT_TRUE(m.matched.count(4)) << m.detail;
+  EXPECT_EQ(static_cast<size_t>(m.rows), m.matched.size()) << "no object that is not there\n" << m.detail;
   const json rep = read_json(dir / "r.json");
   expect_report_structure(rep, "plane");
   fs::remove_all(dir);

@@ -1,0 +1,101 @@
+// `hvs recognize` end to end on real captures (../shared/data, read only), without any hypothesis and without the
+// ground truth: the PCL milk scene (Kinect), the LM-O sample with the can as the only model, and the two YCB-Video
+// frames with their seven models. Each row of results.csv is compared with scene_gt.json by obj_id and
+// translation (the YCB boxes and the mug are compared by position only: a box fits as well turned half round,
+// and the verification, not this test, decides between such twins by colour and sites).
+#include <gtest/gtest.h>
+
+#include <Eigen/Geometry>
+#include <chrono>
+#include <cstdio>
+#include <filesystem>
+#include <map>
+#include <string>
+
+#include "core/bop.hpp"
+#include "tests/support/cli.hpp"
+
+namespace fs = std::filesystem;
+using namespace hvs;
+
+namespace {
+
+const std::string kData = HVS_SHARED_DATA;
+
+struct Outcome {
+  int rows = 0;
+  int matched = 0;     ///< rows within max_dt of a ground-truth object with the same obj_id
+  int invented = 0;    ///< rows with no such object
+  std::map<std::pair<int, int>, int> found;  ///< (im_id, obj_id) -> rows matching it
+  std::map<int, int> rows_of;                ///< im_id -> rows
+  std::string detail;
+};
+
+/// Runs recognize on `dataset` (extra arguments `args`) and compares its rows with every scene's scene_gt.json.
+Outcome recognize(const std::string& dataset, const std::string& args, const char* name, double max_dt,
+                  double max_deg = 1e9) {
+  Outcome o;
+  const fs::path dir = test::temp_dir(name);
+  const auto t0 = std::chrono::steady_clock::now();
+  const test::CliRun r = test::run_cli("recognize --dataset " + dataset + " --out " + (dir / "r.csv").string() +
+                                       " --report " + (dir / "r.json").string() + " --backend cpu --no-progress " + args);
+  std::printf("%s: %.1f s\n%s", name, std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count(),
+              r.output.c_str());
+  EXPECT_EQ(r.code, 0) << r.output;
+  auto rows = read_bop_results((dir / "r.csv").string());
+  EXPECT_TRUE(rows.ok()) << rows.message();
+  if (!rows) return o;
+  auto ds = open_bop_dataset(dataset);
+  EXPECT_TRUE(ds.ok());
+  o.rows = static_cast<int>(rows->rows.size());
+  for (const BopResultRow& row : rows->rows) {
+    ++o.rows_of[row.im_id];
+    auto gt = read_scene_gt(ds->scene_dir(row.scene_id) + "/scene_gt.json");
+    EXPECT_TRUE(gt.ok()) << gt.message();
+    bool ok = false;
+    char buf[200];
+    for (const BopGtEntry& g : gt->at(row.im_id)) {
+      if (g.obj_id != row.hypothesis.model_id) continue;
+      const double dt = (row.hypothesis.T_cam_model.t - g.T_cam_model.t).norm();
+      const double deg = Eigen::AngleAxisd(row.hypothesis.T_cam_model.R.transpose() * g.T_cam_model.R).angle() * 180 / M_PI;
+      std::snprintf(buf, sizeof buf, "image %d obj %d: %.1f mm, %.1f deg\n", row.im_id, g.obj_id, 1e3 * dt, deg);
+      o.detail += buf;
+      if (dt < max_dt && deg < max_deg) ok = true;
+    }
+    if (ok) ++o.matched, ++o.found[{row.im_id, row.hypothesis.model_id}];
+    else ++o.invented, o.detail += "image " + std::to_string(row.im_id) + " obj " + std::to_string(row.hypothesis.model_id) + ": not there\n";
+  }
+  std::printf("%s", o.detail.c_str());
+  fs::remove_all(dir);
+  return o;
+}
+
+}  // namespace
+
+TEST(CliRecognizeReal, FindsTheMilkCartonInThePclScene) {
+  const Outcome o = recognize(kData + "/pcl_milk_bop", "", "recognize_milk", 0.005, 2.0);
+  EXPECT_EQ(o.rows, 1) << o.detail;
+  EXPECT_EQ(o.matched, 1) << o.detail;
+}
+
+TEST(CliRecognizeReal, FindsTheLmoCanAndNothingElseAmongSevenOtherObjects) {
+  // The sample's models/ holds the can (obj 5) only; the frame shows seven more annotated objects.
+  const Outcome o = recognize(kData + "/bop_lmo_sample", "", "recognize_lmo", 0.010, 5.0);
+  EXPECT_EQ(o.rows, 1) << o.detail;
+  EXPECT_EQ(o.matched, 1) << o.detail;
+  EXPECT_EQ((o.found.count({3, 5})), 1u) << o.detail;
+}
+
+TEST(CliRecognizeReal, YcbVideoFindsTheAnnotatedObjects) {
+  const Outcome o = recognize(kData + "/ycbv_sample", "", "recognize_ycbv", 0.010);
+  // Frame 1 (gelatin box, mug, foam brick, apart on the table): all three, nothing else.
+  for (int obj : {8, 14, 21}) EXPECT_EQ((o.found.count({1, obj})), 1u) << "obj " << obj << "\n" << o.detail;
+  EXPECT_EQ(o.rows_of.count(1) ? o.rows_of.at(1) : 0, 3) << o.detail;
+  // Frame 2: the four objects touch, so the support-plane clusters make one segment of them. The pitcher is
+  // found in it, then (explaining away) the sugar box and the master chef can in what the pitcher leaves. The
+  // potted meat can is not: a gelatin box 15 mm beside it explains more of its points in the scene search than
+  // its own candidate 0.5 mm from the truth (they collide), the one object reported that is not there.
+  for (int obj : {1, 3, 11}) EXPECT_EQ((o.found.count({2, obj})), 1u) << "obj " << obj << "\n" << o.detail;
+  EXPECT_LE(o.invented, 1) << o.detail;
+  EXPECT_EQ(o.rows, o.matched + o.invented);
+}
