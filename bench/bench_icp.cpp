@@ -42,7 +42,7 @@ std::vector<int> sample_to(const std::vector<Eigen::Vector3f>& pts, size_t targe
 }
 
 const Clouds& clouds() {
-  static const Clouds c = [] {
+  static const Clouds once = [] {
     Clouds c;
     auto m = load_model(std::string(HVS_SHARED_DATA) + "/stanford_bunny_ply/bun_zipper_full_opencv_cnn3dobj.ply");
     if (!m) {
@@ -66,7 +66,7 @@ const Clouds& clouds() {
     std::fprintf(stderr, "bench_icp: model sample %zu points, segment %zu points\n", c.model.size(), c.segment.size());
     return c;
   }();
-  return c;
+  return once;
 }
 
 IcpParams start_params() {
