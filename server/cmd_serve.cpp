@@ -6,9 +6,12 @@
 #include <malloc.h>
 #include <signal.h>
 
+#include <algorithm>
+#include <chrono>
 #include <cstdio>
 #include <fstream>
 #include <sstream>
+#include <thread>
 
 #include "core/loader_util.hpp"
 #include "server/commands.hpp"
@@ -236,6 +239,15 @@ int run_serve(const ServeCommandArgs& a) {
   service.set_draining();
   const auto deadline = std::chrono::system_clock::now() +
                         std::chrono::milliseconds(static_cast<long>(a.drain_timeout_s * 1000));
+  // The calls in flight finish while the server still listens, and it keeps listening for at least kLinger (as
+  // a load balancer or a client's resolver takes a moment to see it leave): a call that arrives meanwhile gets
+  // the service's UNAVAILABLE ("draining; retry on another server"), which clients retry elsewhere, rather than
+  // the CANCELLED that gRPC gives calls caught by its own shutdown.
+  constexpr std::chrono::milliseconds kLinger{500};
+  const auto linger_until = std::min(deadline, std::chrono::system_clock::now() + kLinger);
+  while ((service.in_flight() > 0 || std::chrono::system_clock::now() < linger_until) &&
+         std::chrono::system_clock::now() < deadline)
+    std::this_thread::sleep_for(std::chrono::milliseconds(10));
   server->Shutdown(deadline);
   (*scheduler)->drain();
   if (http) http->stop();
