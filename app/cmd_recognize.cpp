@@ -174,6 +174,7 @@ json params_report(const RecognizeParams& p) {
           {"explain_rounds", p.explain_rounds},
           {"explain_distance_m", p.explain_distance_m},
           {"twins_above_score", p.twins_above_score},
+          {"clutter_weight", p.clutter_weight},
           {"threads", p.threads}};
 }
 
@@ -469,7 +470,10 @@ int run_recognize(const RecognizeCommandArgs& args) {
       hyps.clear();
       for (const CandidateRecord& r : im.candidates) hyps.push_back({r.c.model_id, r.c.T_cam_model, r.c.fitness});
       SceneParams sp = scene_params;
-      if (im.plane) sp.support = SupportPlane{im.plane->normal, im.plane->d};
+      if (im.plane) {
+        sp.support = SupportPlane{im.plane->normal, im.plane->d};
+        sp.clutter_weight = params.clutter_weight;
+      }
       if (hyps.empty()) break;
       auto sv = verify_scene(*engine->backend, library, *frame, hyps, vparams, sp, search_params);
       if (!sv) {

@@ -62,14 +62,20 @@ struct RecognizeParams {
                                                 ///< symmetric twins (match::symmetric_twins)
   double ppf_below_score = 0.7;                 ///< point-pair features run on a segment where no model's best
                                                 ///< ICP candidate has fitness x model coverage above this
+  /// w_clutter of the scene search (verify/scene.hpp) when the image has a support plane: observed points
+  /// within 1 cm of an accepted object's box that it leaves unexplained cost as much as an explained pixel
+  /// earns (the plane's own points never count). A smaller object that fits one face of a larger one leaves
+  /// the rest of it as clutter: YCB-V frame 2's gelatin box on the potted-meat can. Without a plane the table
+  /// around every object would count, so the weight is then 0 (SceneParams' default).
+  double clutter_weight = 1.0;
   match::CandidateParams candidates = [] {
     match::CandidateParams c;
     c.refine_best = 6;  // a box seen from above fits equally well turned by 180 degrees: keep both and more
     c.top_k = 4;
     return c;
   }();
-  /// Point-pair features with Drost et al.'s sampling for the model and the distance bins (0.05 x diameter, the
-  /// library default is 0.04); the segment keeps 0.04. YCB-V frame 1: PPF voting 2.4x faster, the same objects.
+  /// Point-pair features with Drost et al.'s sampling for the model, the segment and the distance bins (0.05 x
+  /// diameter; the library default is 0.04). YCB-V frame 1: PPF voting 2.4x faster, the same objects.
   match::PpfParams ppf = [] {
     match::PpfParams q;
     q.model_voxel_fraction = 0.05;

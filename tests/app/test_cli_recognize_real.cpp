@@ -92,10 +92,11 @@ TEST(CliRecognizeReal, YcbVideoFindsTheAnnotatedObjects) {
   for (int obj : {8, 14, 21}) EXPECT_EQ((o.found.count({1, obj})), 1u) << "obj " << obj << "\n" << o.detail;
   EXPECT_EQ(o.rows_of.count(1) ? o.rows_of.at(1) : 0, 3) << o.detail;
   // Frame 2: the four objects touch, so the support-plane clusters make one segment of them. The pitcher is
-  // found in it, then (explaining away) the sugar box and the master chef can in what the pitcher leaves. The
-  // potted meat can is not: a gelatin box 15 mm beside it explains more of its points in the scene search than
-  // its own candidate 0.5 mm from the truth (they collide), the one object reported that is not there.
-  for (int obj : {1, 3, 11}) EXPECT_EQ((o.found.count({2, obj})), 1u) << "obj " << obj << "\n" << o.detail;
-  EXPECT_LE(o.invented, 1) << o.detail;
+  // found in it, then (explaining away) the sugar box, the master chef can and the potted meat can in what the
+  // pitcher leaves. A gelatin box fits the front of the potted meat can; it loses in the scene search because
+  // it leaves the rest of the can's points unexplained beside it (the clutter term, on with a support plane).
+  for (int obj : {1, 3, 9, 11}) EXPECT_EQ((o.found.count({2, obj})), 1u) << "obj " << obj << "\n" << o.detail;
+  EXPECT_EQ(o.rows_of.count(2) ? o.rows_of.at(2) : 0, 4) << o.detail;
+  EXPECT_EQ(o.invented, 0) << o.detail;
   EXPECT_EQ(o.rows, o.matched + o.invented);
 }
