@@ -6,6 +6,7 @@
 #include <cstring>
 #include <numeric>
 #include <string>
+#include <thread>
 
 #include "render/hsv.hpp"
 
@@ -102,12 +103,35 @@ CellBuilder::Acc& CellBuilder::cell_for(const std::vector<PixelEntry>& sorted) {
     const uint32_t w = static_cast<uint32_t>(e.hyp) << 3 | static_cast<uint32_t>(e.state);
     key_.append(reinterpret_cast<const char*>(&w), sizeof w);
   }
+  if (last_cell_ != UINT32_MAX && key_ == last_key_) return cells_[last_cell_];
   auto [it, inserted] = index_.try_emplace(key_, static_cast<uint32_t>(cells_.size()));
   if (inserted) {
     Acc& a = cells_.emplace_back();
     for (const PixelEntry& e : sorted) a.entries.push_back({e.hyp, e.state, 0, 0});
   }
+  last_key_ = key_;
+  last_cell_ = it->second;
   return cells_[it->second];
+}
+
+void CellBuilder::merge(CellBuilder&& other) {
+  for (auto& [key, i] : other.index_) {
+    Acc& from = other.cells_[i];
+    auto [it, inserted] = index_.try_emplace(key, static_cast<uint32_t>(cells_.size()));
+    if (inserted) {
+      cells_.push_back(std::move(from));
+      continue;
+    }
+    Acc& to = cells_[it->second];
+    to.pixels += from.pixels;
+    for (size_t k = 0; k < to.entries.size(); ++k) {
+      to.entries[k].hue_sum += from.entries[k].hue_sum;
+      to.entries[k].gray_sum += from.entries[k].gray_sum;
+    }
+  }
+  other.cells_.clear();
+  other.index_.clear();
+  other.last_cell_ = UINT32_MAX;
 }
 
 void CellBuilder::add_pixel(std::vector<PixelEntry>& entries) {
@@ -147,6 +171,7 @@ SceneCells CellBuilder::finish(int stride, std::vector<uint8_t> photometric) {
   }
   cells_.clear();
   index_.clear();
+  last_cell_ = UINT32_MAX;
   return out;
 }
 
@@ -206,28 +231,53 @@ Result<SceneCells> build_cells(const ObservedFrame& obs, const std::vector<TileR
       return Error{"build_cells: tile " + std::to_string(i) + " does not match its ROI or the frame"};
     live.push_back(static_cast<int>(i));
   }
-  CellBuilder builder;
-  std::vector<CellBuilder::PixelEntry> px;
-  std::vector<int> row_tiles;
-  for (int v = 0; v < H; ++v) {
-    row_tiles.clear();
-    for (int i : live)
-      if (v >= tiles[i].roi.v0 && v < tiles[i].roi.v0 + tiles[i].roi.height) row_tiles.push_back(i);
-    if (row_tiles.empty()) continue;
-    for (int u = 0; u < W; ++u) {
-      px.clear();
-      const float d_obs = obs.depth.at(u, v);
-      float p[3];
-      observed_point(obs.camera, u, v, d_obs, p);
+  // Rows in contiguous blocks, one builder per thread, merged at the end (the cells are canonical: the same
+  // whatever the split). In each row, every tile that spans it visits its own columns only.
+  const unsigned n_threads = std::clamp(std::thread::hardware_concurrency(), 1u, 8u);
+  const int blocks = std::min<int>(static_cast<int>(n_threads), std::max(1, H / 16));
+  std::vector<CellBuilder> builders(blocks);
+  auto run_rows = [&](int block) {
+    CellBuilder& builder = builders[block];
+    const int v_begin = H * block / blocks, v_end = H * (block + 1) / blocks;
+    std::vector<std::vector<CellBuilder::PixelEntry>> column(W);
+    std::vector<float> points(3 * static_cast<size_t>(W));
+    std::vector<int> row_tiles;
+    for (int v = v_begin; v < v_end; ++v) {
+      row_tiles.clear();
+      int u_lo = W, u_hi = 0;
+      for (int i : live)
+        if (v >= tiles[i].roi.v0 && v < tiles[i].roi.v0 + tiles[i].roi.height) {
+          row_tiles.push_back(i);
+          u_lo = std::min(u_lo, tiles[i].roi.u0);
+          u_hi = std::max(u_hi, tiles[i].roi.u0 + tiles[i].roi.width);
+        }
+      if (row_tiles.empty()) continue;
+      for (int u = u_lo; u < u_hi; ++u) observed_point(obs.camera, u, v, obs.depth.at(u, v), &points[3 * u]);
       for (int i : row_tiles) {
-        CellBuilder::PixelEntry e;
-        if (pixel_entry(obs, tiles[i], boxes[i], i, photometric[i], min_sat8, evidence, compose, u, v, d_obs, p, e))
-          px.push_back(e);
+        const Rect& r = tiles[i].roi;
+        for (int u = r.u0; u < r.u0 + r.width; ++u) {
+          CellBuilder::PixelEntry e;
+          if (pixel_entry(obs, tiles[i], boxes[i], i, photometric[i], min_sat8, evidence, compose, u, v,
+                          obs.depth.at(u, v), &points[3 * u], e))
+            column[u].push_back(e);
+        }
       }
-      builder.add_pixel(px);
+      for (int u = u_lo; u < u_hi; ++u) {
+        builder.add_pixel(column[u]);
+        column[u].clear();
+      }
     }
+  };
+  if (blocks == 1) {
+    run_rows(0);
+  } else {
+    std::vector<std::thread> pool;
+    for (int b = 1; b < blocks; ++b) pool.emplace_back(run_rows, b);
+    run_rows(0);
+    for (std::thread& t : pool) t.join();
   }
-  return builder.finish(obs.stride, std::move(photometric));
+  for (int b = 1; b < blocks; ++b) builders[0].merge(std::move(builders[b]));
+  return builders[0].finish(obs.stride, std::move(photometric));
 }
 
 Result<SceneCells> build_cells_from_records(int stride, const std::vector<HypothesisEvidence>& evidence,

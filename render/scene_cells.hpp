@@ -113,6 +113,8 @@ class CellBuilder {
   void add_pixel(std::vector<PixelEntry>& entries);
   /// Adds a whole single-entry cell (count pixels with the given sums); ignored when count is 0.
   void add_single(int32_t hyp, PixelState state, uint32_t pixels, uint64_t hue_sum, uint64_t gray_sum);
+  /// Adds every cell of `other` (built from other pixels of the same frame) to this one.
+  void merge(CellBuilder&& other);
   SceneCells finish(int stride, std::vector<uint8_t> photometric);
 
  private:
@@ -124,6 +126,8 @@ class CellBuilder {
   std::vector<Acc> cells_;
   std::unordered_map<std::string, uint32_t> index_;  ///< key: the (hyp, state) sequence, packed
   std::string key_;                                  ///< scratch
+  std::string last_key_;                             ///< the previous pixel's key (neighbours often share it)
+  uint32_t last_cell_ = UINT32_MAX;                  ///< ... and its cell
 };
 
 /// CPU classification of grid pixel (u, v) for hypothesis `hyp` (its tile and near box): false when the pixel has
