@@ -10,13 +10,11 @@ namespace hvs::match {
 
 struct PpfModel::Impl {
   std::vector<Eigen::Vector3f> points, normals;
-  struct Entry {
-    uint32_t key;
-    uint32_t reference;  // model reference point
-    float alpha;         // angle of the pair's second point about the reference frame's x axis
-    int32_t alpha_bin;   // alpha in angle_step bins over [-pi, pi)
-  };
-  std::vector<Entry> table;       // sorted by key
+  /// The model pairs grouped by feature key, one word each: model reference point << kAlphaBits | alpha bin + 1
+  /// (the angle of the pair's second point about the reference frame's x axis, in angle_step bins over [-pi, pi]).
+  /// Four bytes a pair keep the voting's reads in cache (the pairs of one key are read for every scene pair).
+  static constexpr uint32_t kAlphaBits = 10;
+  std::vector<uint32_t> table;
   std::vector<uint32_t> offsets;  // table entries of key k: [offsets[k], offsets[k + 1]); keys past the end: none
   double distance_step = 0, angle_step = 0;
   int angle_bins = 0;
@@ -77,6 +75,7 @@ Status PpfParams::validate() const {
     if (Status s = detail::require_positive(what, v); !s) return s;
   if (angle_step_rad > kPi) return Error{"ppf: angle_step_rad must be <= pi"};
   if (distance_step_fraction < 0.005) return Error{"ppf: distance_step_fraction must be >= 0.005"};
+  if (angle_step_rad < 0.01) return Error{"ppf: angle_step_rad must be >= 0.01 (at most 629 angle bins)"};
   if (scene_reference_sampling < 1) return Error{"ppf: scene_reference_sampling must be >= 1"};
   if (normal_neighbours < 3) return Error{"ppf: normal_neighbours must be >= 3"};
   if (max_candidates < 1) return Error{"ppf: max_candidates must be >= 1"};
@@ -95,23 +94,32 @@ Result<PpfModel> PpfModel::create(const Model& model, const PpfParams& p) {
   impl->distance_step = p.distance_step_fraction * model.diameter;
   impl->angle_step = p.angle_step_rad;
   impl->angle_bins = static_cast<int>(std::ceil(kPi / p.angle_step_rad)) + 1;
-  // Section 3.2: the global model description, every ordered pair of sampled points.
+  // Section 3.2: the global model description, every ordered pair of sampled points, grouped by key with a
+  // counting sort (keys are dense: distance bin x three angle bins), so a plain offset array finds a key's pairs.
   const size_t n = impl->points.size();
-  impl->table.reserve(n * (n - 1));
+  struct Pair {
+    uint32_t key, word;
+  };
+  std::vector<Pair> pairs;
+  pairs.reserve(n * (n - 1));
+  uint32_t max_key = 0;
   for (size_t i = 0; i < n; ++i) {
     const RefFrame f(impl->points[i], impl->normals[i]);
     for (size_t j = 0; j < n; ++j) {
       uint32_t key;
       if (i == j || !feature_key(impl->points[i], impl->normals[i], impl->points[j], impl->normals[j], *impl, key)) continue;
-      const float a = f.alpha(impl->points[j]);
-      impl->table.push_back({key, static_cast<uint32_t>(i), a, alpha_bin(a, p.angle_step_rad)});
+      // + 1: a float alpha a hair below -pi bins to -1.
+      const uint32_t bin = static_cast<uint32_t>(alpha_bin(f.alpha(impl->points[j]), p.angle_step_rad) + 1);
+      pairs.push_back({key, static_cast<uint32_t>(i) << Impl::kAlphaBits | bin});
+      max_key = std::max(max_key, key);
     }
   }
-  std::sort(impl->table.begin(), impl->table.end(), [](const auto& a, const auto& b) { return a.key < b.key; });
-  // Keys are dense (distance bin x three angle bins), so a plain offset array finds a key's entries.
-  impl->offsets.assign(impl->table.empty() ? 1 : impl->table.back().key + 2, 0);
-  for (const auto& e : impl->table) ++impl->offsets[e.key + 1];
+  impl->offsets.assign(pairs.empty() ? 1 : max_key + 2, 0);
+  for (const Pair& q : pairs) ++impl->offsets[q.key + 1];
   for (size_t k = 1; k < impl->offsets.size(); ++k) impl->offsets[k] += impl->offsets[k - 1];
+  impl->table.resize(pairs.size());
+  std::vector<uint32_t> next(impl->offsets.begin(), impl->offsets.end() - 1);
+  for (const Pair& q : pairs) impl->table[next[q.key]++] = q.word;
   PpfModel m;
   m.model_id_ = model.id, m.diameter_ = model.diameter, m.params_ = p;
   m.impl_ = std::move(impl);
@@ -144,32 +152,37 @@ Result<std::vector<Candidate>> ppf_candidates(const std::vector<Eigen::Vector3f>
   std::vector<Vote> votes;
   const int n_alpha = static_cast<int>(std::ceil(2 * kPi / p.angle_step_rad));
   std::vector<int> acc(m.points.size() * n_alpha);  // zero between references: only touched cells are reset
+  constexpr uint32_t kAlphaMask = (1u << PpfModel::Impl::kAlphaBits) - 1;
   std::vector<uint32_t> touched;
   std::vector<std::pair<size_t, float>> nb;
   for (size_t r = 0; r < seg.size(); r += static_cast<size_t>(p.scene_reference_sampling)) {
     const RefFrame fs(seg[r], normals[r]);
     tree.radius(seg[r], static_cast<float>(ppf.diameter()), nb);
-    int best_votes = 0;
-    size_t cell = 0;  // the first cell to reach the most votes
     for (const auto& [i, d2] : nb) {
       uint32_t key;
       if (i == r || !feature_key(seg[r], normals[r], seg[i], normals[i], m, key) || key + 1 >= m.offsets.size()) continue;
       // The rotation about x taking the model pair onto the scene pair is alpha_s - alpha_m: with both angles
       // binned (Drost et al., section 3.5) its bin is the difference of theirs, wrapped round the circle.
       // Bins count from -pi, so the difference is offset by half a turn (n_alpha / 2 bins); + n_alpha keeps it >= 0.
-      const int32_t bin_s = alpha_bin(fs.alpha(seg[i]), p.angle_step_rad) + n_alpha + n_alpha / 2;
-      for (uint32_t e = m.offsets[key]; e < m.offsets[key + 1]; ++e) {
-        const auto& entry = m.table[e];
-        int32_t bin = bin_s - entry.alpha_bin;  // in [n_alpha / 2, 2.5 n_alpha]
+      const int32_t bin_s = alpha_bin(fs.alpha(seg[i]), p.angle_step_rad) + n_alpha + n_alpha / 2 + 1;  // + 1: see table
+      const uint32_t* word = m.table.data() + m.offsets[key];
+      const uint32_t* end = m.table.data() + m.offsets[key + 1];
+      for (; word != end; ++word) {
+        int32_t bin = bin_s - static_cast<int32_t>(*word & kAlphaMask);  // in [n_alpha / 2, 2.5 n_alpha]
         if (bin >= n_alpha) bin -= n_alpha;
         if (bin >= n_alpha) bin -= n_alpha;
         bin = std::clamp(bin, 0, n_alpha - 1);
-        const uint32_t c = entry.reference * static_cast<uint32_t>(n_alpha) + static_cast<uint32_t>(bin);
+        const uint32_t c = (*word >> PpfModel::Impl::kAlphaBits) * static_cast<uint32_t>(n_alpha) + static_cast<uint32_t>(bin);
         if (acc[c]++ == 0) touched.push_back(c);
-        if (acc[c] > best_votes || (acc[c] == best_votes && c < cell)) best_votes = acc[c], cell = c;
       }
     }
-    for (uint32_t c : touched) acc[c] = 0;
+    // The cell with the most votes, the lowest index among equals.
+    int best_votes = 0;
+    uint32_t cell = 0;
+    for (uint32_t c : touched) {
+      if (acc[c] > best_votes || (acc[c] == best_votes && c < cell)) best_votes = acc[c], cell = c;
+      acc[c] = 0;
+    }
     touched.clear();
     if (best_votes == 0) continue;
     const size_t mr = cell / n_alpha;
