@@ -21,4 +21,11 @@ struct ClusterParams {
 Result<std::vector<std::vector<int>>> euclidean_clusters(const std::vector<Eigen::Vector3f>& points,
                                                          const ClusterParams& params = {});
 
+namespace detail {
+/// Reference for the tests: every component (any size), by region growing over the kD-tree, in the order of
+/// their lowest point index. euclidean_clusters finds the same ones on a voxel grid with union-find.
+std::vector<std::vector<int>> euclidean_components_reference(const std::vector<Eigen::Vector3f>& points,
+                                                             float tolerance);
+}  // namespace detail
+
 }  // namespace hvs::match

@@ -87,6 +87,46 @@ TEST(Cluster, SameAsPclOnARealCloud) {
   }
 }
 
+// The voxel-grid union-find gives exactly the components of region growing over the kD-tree: the real bunny
+// scan at three tolerances, random clouds with points at all distances round the tolerance, and a cloud with
+// coordinates too far out for the grid (the kD-tree path).
+TEST(Cluster, GridComponentsEqualRegionGrowing) {
+  auto check = [](const std::vector<Eigen::Vector3f>& pts, double tol, const std::string& what) {
+    ClusterParams p;
+    p.tolerance_m = tol;
+    p.min_points = 1;
+    auto c = euclidean_clusters(pts, p);
+    ASSERT_TRUE(c.ok()) << what;
+    auto ref = detail::euclidean_components_reference(pts, static_cast<float>(tol));
+    for (auto& r : ref) std::sort(r.begin(), r.end());
+    std::stable_sort(ref.begin(), ref.end(), [](const auto& a, const auto& b) { return a.size() > b.size(); });
+    ASSERT_EQ(c->size(), ref.size()) << what;
+    for (size_t i = 0; i < ref.size(); ++i) EXPECT_EQ((*c)[i], ref[i]) << what << ", cluster " << i;
+  };
+  auto m = load_pcd(std::string(HVS_SHARED_DATA) + "/pcl_test/bun4.pcd");
+  ASSERT_TRUE(m.ok()) << m.message();
+  for (double tol : {0.002, 0.004, 0.01}) check(m->positions, tol, "bun4, tolerance " + std::to_string(tol));
+  std::mt19937 rng(7);
+  for (int trial = 0; trial < 20; ++trial) {
+    std::uniform_real_distribution<float> u(-0.05f, 0.05f);
+    std::vector<Eigen::Vector3f> pts;
+    const int n = 200 + 100 * trial;
+    for (int i = 0; i < n; ++i) pts.emplace_back(u(rng), u(rng), 1.0f + u(rng));
+    check(pts, 0.003 + 0.0005 * trial, "random cloud " + std::to_string(trial));
+  }
+  std::vector<Eigen::Vector3f> far;
+  block(far, {1e14f, 0, 1}, 4, 4, 1);
+  block(far, {-1e14f, 0, 1}, 3, 3, 1);
+  check(far, 0.01, "coordinates of 1e14 m");
+  ClusterParams p;
+  p.tolerance_m = 0.01;
+  p.min_points = 1;
+  auto c = euclidean_clusters(far, p);
+  ASSERT_TRUE(c.ok());
+  ASSERT_EQ(c->size(), 2u);
+  EXPECT_EQ((*c)[0].size(), 16u);
+}
+
 TEST(Plane, RansacFindsTheSupportAndWhatStandsOnIt) {
   std::mt19937 rng(5);
   std::normal_distribution<float> noise(0, 0.002f);
