@@ -11,6 +11,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
+#include <thread>
 #include <vector>
 
 #include "match/detail/kdtree.hpp"
@@ -38,34 +39,40 @@ class NearestGrid {
     const int r = static_cast<int>(std::ceil(reach / cell));
     const double splat_cost = static_cast<double>(points.size()) * std::pow(2.0 * r + 1, 3) * 3e-9;
     const double tree_cost = static_cast<double>(n_cells) * 3e-7;
+    // Both fills run on the cores in slabs of z: a cell is written by its slab's thread only, and sees the
+    // points in the same order, so the table is the same whatever the threads.
     if (splat_cost < tree_cost) {
       index_.assign(n_cells, -1);
       std::vector<float> best(n_cells, static_cast<float>(reach * reach));
-      for (size_t i = 0; i < points.size(); ++i) {
-        const Eigen::Vector3f f = (points[i] - origin_) / cell_;
-        const int cx = static_cast<int>(f.x()), cy = static_cast<int>(f.y()), cz = static_cast<int>(f.z());
-        for (int z = std::max(0, cz - r); z <= std::min(dims_[2] - 1, cz + r); ++z)
-          for (int y = std::max(0, cy - r); y <= std::min(dims_[1] - 1, cy + r); ++y)
-            for (int x = std::max(0, cx - r); x <= std::min(dims_[0] - 1, cx + r); ++x) {
-              const size_t k = (static_cast<size_t>(z) * dims_[1] + y) * dims_[0] + x;
-              const Eigen::Vector3f c = origin_ + cell_ * Eigen::Vector3f(x + 0.5f, y + 0.5f, z + 0.5f);
-              const float d2 = (c - points[i]).squaredNorm();
-              if (d2 < best[k]) best[k] = d2, index_[k] = static_cast<int32_t>(i);
-            }
-      }
+      for_slabs([&](int z0, int z1) {
+        for (size_t i = 0; i < points.size(); ++i) {
+          const Eigen::Vector3f f = (points[i] - origin_) / cell_;
+          const int cx = static_cast<int>(f.x()), cy = static_cast<int>(f.y()), cz = static_cast<int>(f.z());
+          for (int z = std::max(z0, cz - r); z <= std::min(z1 - 1, cz + r); ++z)
+            for (int y = std::max(0, cy - r); y <= std::min(dims_[1] - 1, cy + r); ++y)
+              for (int x = std::max(0, cx - r); x <= std::min(dims_[0] - 1, cx + r); ++x) {
+                const size_t k = (static_cast<size_t>(z) * dims_[1] + y) * dims_[0] + x;
+                const Eigen::Vector3f c = origin_ + cell_ * Eigen::Vector3f(x + 0.5f, y + 0.5f, z + 0.5f);
+                const float d2 = (c - points[i]).squaredNorm();
+                if (d2 < best[k]) best[k] = d2, index_[k] = static_cast<int32_t>(i);
+              }
+        }
+      });
       return;
     }
     index_.resize(n_cells);
-    size_t k = 0;
-    for (int z = 0; z < dims_[2]; ++z)
-      for (int y = 0; y < dims_[1]; ++y)
-        for (int x = 0; x < dims_[0]; ++x, ++k) {
-          const Eigen::Vector3f c = origin_ + cell_ * Eigen::Vector3f(x + 0.5f, y + 0.5f, z + 0.5f);
-          size_t j = 0;
-          float d2 = 0;
-          tree.nearest(c, j, d2);
-          index_[k] = static_cast<int32_t>(j);
-        }
+    for_slabs([&](int z0, int z1) {
+      size_t k = static_cast<size_t>(z0) * dims_[1] * dims_[0];
+      for (int z = z0; z < z1; ++z)
+        for (int y = 0; y < dims_[1]; ++y)
+          for (int x = 0; x < dims_[0]; ++x, ++k) {
+            const Eigen::Vector3f c = origin_ + cell_ * Eigen::Vector3f(x + 0.5f, y + 0.5f, z + 0.5f);
+            size_t j = 0;
+            float d2 = 0;
+            tree.nearest(c, j, d2);
+            index_[k] = static_cast<int32_t>(j);
+          }
+    });
   }
   bool empty() const { return index_.empty(); }
   double cell() const { return cell_; }
@@ -81,6 +88,17 @@ class NearestGrid {
   }
 
  private:
+  /// f(z0, z1) for contiguous slabs [z0, z1) of the grid's z range, one per core (at most 8).
+  template <class F>
+  void for_slabs(F&& f) const {
+    const int n = std::min({dims_[2], 8, static_cast<int>(std::max(1u, std::thread::hardware_concurrency()))});
+    if (n <= 1) return f(0, dims_[2]);
+    std::vector<std::thread> pool;
+    for (int t = 1; t < n; ++t) pool.emplace_back([&f, t, n, this] { f(dims_[2] * t / n, dims_[2] * (t + 1) / n); });
+    f(0, dims_[2] / n);
+    for (std::thread& th : pool) th.join();
+  }
+
   Eigen::Vector3f origin_ = Eigen::Vector3f::Zero();
   float cell_ = 1;
   int dims_[3] = {0, 0, 0};
