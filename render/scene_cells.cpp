@@ -97,81 +97,115 @@ void observed_point(const Camera& cam, int u, int v, float z, float out[3]) {
   out[2] = z;
 }
 
-CellBuilder::Acc& CellBuilder::cell_for(const std::vector<PixelEntry>& sorted) {
+namespace {
+
+uint64_t key_hash(const uint32_t* key, uint32_t len) {
+  uint64_t h = 0x9E3779B97F4A7C15ull ^ len;
+  for (uint32_t i = 0; i < len; ++i) {
+    h ^= key[i];
+    h *= 0xFF51AFD7ED558CCDull;
+    h ^= h >> 32;
+  }
+  return h;
+}
+
+}  // namespace
+
+bool CellBuilder::same_key(uint32_t cell, const uint32_t* key, uint32_t len) const {
+  const Slot& c = cells_[cell];
+  return c.len == len && std::memcmp(keys_.data() + c.off, key, sizeof(uint32_t) * len) == 0;
+}
+
+uint32_t CellBuilder::find_or_add(const uint32_t* key, uint32_t len, uint64_t hash) {
+  if (2 * (cells_.size() + 1) > table_.size()) {  // keep the table at most half full
+    table_.assign(std::max<size_t>(1024, 2 * table_.size()), 0);
+    const size_t mask = table_.size() - 1;
+    for (uint32_t k = 0; k < cells_.size(); ++k) {
+      size_t i = cells_[k].hash & mask;
+      while (table_[i] != 0) i = (i + 1) & mask;
+      table_[i] = k + 1;
+    }
+  }
+  const size_t mask = table_.size() - 1;
+  size_t i = hash & mask;
+  for (; table_[i] != 0; i = (i + 1) & mask) {
+    const uint32_t k = table_[i] - 1;
+    if (cells_[k].hash == hash && same_key(k, key, len)) return k;
+  }
+  const uint32_t k = static_cast<uint32_t>(cells_.size());
+  cells_.push_back({hash, static_cast<uint32_t>(keys_.size()), len, 0});
+  keys_.insert(keys_.end(), key, key + len);
+  for (uint32_t j = 0; j < len; ++j)
+    entries_.push_back({static_cast<int32_t>(key[j] >> 3), static_cast<PixelState>(key[j] & 7u), 0, 0});
+  table_[i] = k + 1;
+  return k;
+}
+
+uint32_t CellBuilder::cell_for(const std::vector<PixelEntry>& sorted) {
   key_.clear();
-  for (const PixelEntry& e : sorted) {
-    const uint32_t w = static_cast<uint32_t>(e.hyp) << 3 | static_cast<uint32_t>(e.state);
-    key_.append(reinterpret_cast<const char*>(&w), sizeof w);
-  }
-  if (last_cell_ != UINT32_MAX && key_ == last_key_) return cells_[last_cell_];
-  auto [it, inserted] = index_.try_emplace(key_, static_cast<uint32_t>(cells_.size()));
-  if (inserted) {
-    Acc& a = cells_.emplace_back();
-    for (const PixelEntry& e : sorted) a.entries.push_back({e.hyp, e.state, 0, 0});
-  }
-  last_key_ = key_;
-  last_cell_ = it->second;
-  return cells_[it->second];
+  for (const PixelEntry& e : sorted) key_.push_back(static_cast<uint32_t>(e.hyp) << 3 | static_cast<uint32_t>(e.state));
+  const uint32_t len = static_cast<uint32_t>(key_.size());
+  if (last_cell_ != UINT32_MAX && same_key(last_cell_, key_.data(), len)) return last_cell_;
+  last_cell_ = find_or_add(key_.data(), len, key_hash(key_.data(), len));
+  return last_cell_;
 }
 
 void CellBuilder::merge(CellBuilder&& other) {
-  for (auto& [key, i] : other.index_) {
-    Acc& from = other.cells_[i];
-    auto [it, inserted] = index_.try_emplace(key, static_cast<uint32_t>(cells_.size()));
-    if (inserted) {
-      cells_.push_back(std::move(from));
-      continue;
-    }
-    Acc& to = cells_[it->second];
+  for (const Slot& from : other.cells_) {
+    const uint32_t k = find_or_add(other.keys_.data() + from.off, from.len, from.hash);
+    Slot& to = cells_[k];
     to.pixels += from.pixels;
-    for (size_t k = 0; k < to.entries.size(); ++k) {
-      to.entries[k].hue_sum += from.entries[k].hue_sum;
-      to.entries[k].gray_sum += from.entries[k].gray_sum;
+    for (uint32_t j = 0; j < from.len; ++j) {
+      entries_[to.off + j].hue_sum += other.entries_[from.off + j].hue_sum;
+      entries_[to.off + j].gray_sum += other.entries_[from.off + j].gray_sum;
     }
   }
-  other.cells_.clear();
-  other.index_.clear();
-  other.last_cell_ = UINT32_MAX;
+  other = CellBuilder{};
 }
 
 void CellBuilder::add_pixel(std::vector<PixelEntry>& entries) {
   if (entries.empty()) return;
   std::sort(entries.begin(), entries.end(), entry_less);
-  Acc& a = cell_for(entries);
-  ++a.pixels;
+  Slot& c = cells_[cell_for(entries)];
+  ++c.pixels;
+  CellEntry* e = entries_.data() + c.off;
   for (size_t k = 0; k < entries.size(); ++k) {
-    a.entries[k].hue_sum += entries[k].hue;
-    a.entries[k].gray_sum += entries[k].gray;
+    e[k].hue_sum += entries[k].hue;
+    e[k].gray_sum += entries[k].gray;
   }
 }
 
 void CellBuilder::add_single(int32_t hyp, PixelState state, uint32_t pixels, uint64_t hue_sum, uint64_t gray_sum) {
   if (pixels == 0) return;
   std::vector<PixelEntry> one{{hyp, state, 0.0f, 0, 0}};
-  Acc& a = cell_for(one);
-  a.pixels += pixels;
-  a.entries[0].hue_sum += hue_sum;
-  a.entries[0].gray_sum += gray_sum;
+  Slot& c = cells_[cell_for(one)];
+  c.pixels += pixels;
+  entries_[c.off].hue_sum += hue_sum;
+  entries_[c.off].gray_sum += gray_sum;
 }
 
 SceneCells CellBuilder::finish(int stride, std::vector<uint8_t> photometric) {
-  std::vector<std::pair<const std::string*, uint32_t>> order;
-  order.reserve(index_.size());
-  for (const auto& [k, i] : index_) order.emplace_back(&k, i);
-  std::sort(order.begin(), order.end(), [](const auto& a, const auto& b) { return *a.first < *b.first; });
+  // Canonical order: the keys compared as byte strings (the words' bytes in memory order).
+  std::vector<uint32_t> order(cells_.size());
+  std::iota(order.begin(), order.end(), 0u);
+  std::sort(order.begin(), order.end(), [&](uint32_t a, uint32_t b) {
+    const Slot &x = cells_[a], &y = cells_[b];
+    const int c = std::memcmp(keys_.data() + x.off, keys_.data() + y.off, sizeof(uint32_t) * std::min(x.len, y.len));
+    return c != 0 ? c < 0 : x.len < y.len;
+  });
   SceneCells out;
   out.stride = stride;
   out.hypotheses = static_cast<int>(photometric.size());
   out.photometric = std::move(photometric);
-  for (const auto& [k, i] : order) {
-    Acc& a = cells_[i];
-    if (a.pixels == 0) continue;
-    out.cells.push_back({a.pixels, static_cast<uint32_t>(out.entries.size()), static_cast<uint32_t>(a.entries.size())});
-    out.entries.insert(out.entries.end(), a.entries.begin(), a.entries.end());
+  out.cells.reserve(cells_.size());
+  out.entries.reserve(entries_.size());
+  for (uint32_t i : order) {
+    const Slot& c = cells_[i];
+    if (c.pixels == 0) continue;
+    out.cells.push_back({c.pixels, static_cast<uint32_t>(out.entries.size()), c.len});
+    out.entries.insert(out.entries.end(), entries_.begin() + c.off, entries_.begin() + c.off + c.len);
   }
-  cells_.clear();
-  index_.clear();
-  last_cell_ = UINT32_MAX;
+  *this = CellBuilder{};
   return out;
 }
 

@@ -118,16 +118,21 @@ class CellBuilder {
   SceneCells finish(int stride, std::vector<uint8_t> photometric);
 
  private:
-  struct Acc {
-    uint32_t pixels = 0;
-    std::vector<CellEntry> entries;
+  /// Cell k holds key words keys_[off, off + len) -- hyp << 3 | state per entry, in the pixel's order -- and its
+  /// entries entries_[off, off + len). Cells are found by the key's hash in an open-addressing table.
+  struct Slot {
+    uint64_t hash;
+    uint32_t off, len, pixels;
   };
-  Acc& cell_for(const std::vector<PixelEntry>& sorted);
-  std::vector<Acc> cells_;
-  std::unordered_map<std::string, uint32_t> index_;  ///< key: the (hyp, state) sequence, packed
-  std::string key_;                                  ///< scratch
-  std::string last_key_;                             ///< the previous pixel's key (neighbours often share it)
-  uint32_t last_cell_ = UINT32_MAX;                  ///< ... and its cell
+  uint32_t cell_for(const std::vector<PixelEntry>& sorted);
+  uint32_t find_or_add(const uint32_t* key, uint32_t len, uint64_t hash);
+  bool same_key(uint32_t cell, const uint32_t* key, uint32_t len) const;
+  std::vector<Slot> cells_;
+  std::vector<uint32_t> keys_;
+  std::vector<CellEntry> entries_;
+  std::vector<uint32_t> table_;      ///< cell + 1 per slot, 0: empty; size a power of two
+  std::vector<uint32_t> key_;        ///< scratch
+  uint32_t last_cell_ = UINT32_MAX;  ///< the previous pixel's cell (neighbours often share it)
 };
 
 /// CPU classification of grid pixel (u, v) for hypothesis `hyp` (its tile and near box): false when the pixel has
