@@ -381,6 +381,7 @@ int run_recognize(const RecognizeCommandArgs& args) {
                                           std::nullopt, "", false});
     for (const CorrelationSite& s : m.sites) site_names[m.id].push_back(s.name);
   }
+  build_ppf_tables(match_models, params);  // a model without one is reported by the pairs that would use it
   if (match_models.empty()) {
     problem({dataset->root + "/models", 0, -1, -1, dataset->root + "/models: no usable model"});
     (void)write_bop_results(args.out, {});

@@ -221,6 +221,28 @@ void finish_pair(std::vector<match::Candidate>& found, const match::Segment& seg
 
 }  // namespace
 
+void build_ppf_tables(std::map<int, MatchModel>& models, const RecognizeParams& p) {
+  std::vector<MatchModel*> todo;
+  for (auto& [id, m] : models)
+    if (!m.ppf_tried) todo.push_back(&m);
+  std::atomic<size_t> next{0};
+  auto work = [&] {
+    for (size_t k = next++; k < todo.size(); k = next++) {
+      MatchModel& m = *todo[k];
+      auto ppf = match::PpfModel::create(*m.model, p.ppf);
+      if (ppf) m.ppf = std::move(ppf).value();
+      else m.ppf_error = ppf.message();
+      m.ppf_tried = true;
+    }
+  };
+  const unsigned cores = std::max(1u, std::thread::hardware_concurrency());
+  const size_t n = std::min(todo.size(), static_cast<size_t>(p.threads > 0 ? p.threads : static_cast<int>(cores)));
+  std::vector<std::thread> pool;
+  for (size_t t = 1; t < n; ++t) pool.emplace_back(work);
+  work();
+  for (std::thread& t : pool) t.join();
+}
+
 /// Step 2: candidates for every (segment, model) that fits, on `threads` threads (0: one per core); the pairs'
 /// candidates are appended in (segment, model) order whatever the threads do.
 void generate_candidates(RecognizedImage& im, std::map<int, MatchModel>& models, const RecognizeParams& p,

@@ -138,6 +138,10 @@ struct MatchModel {
 /// Mean of the points (double precision).
 Eigen::Vector3d centroid_of(const std::vector<Eigen::Vector3f>& pts);
 
+/// The point-pair feature table of every model, built at once on `threads` threads (0: one per core), so that
+/// no image pays for them (a model whose table fails keeps the reason in ppf_error; its pairs go without PPF).
+void build_ppf_tables(std::map<int, MatchModel>& models, const RecognizeParams& p);
+
 /// Step 1: the segments of one image, by the first method whose input is there. Errors name the file.
 Status segment_image(RecognizedImage& im, const Frame& frame, const std::optional<Pose>& T_cam_world,
                      const std::string& before_path, double depth_scale, const WorldInput& world, Renderer& renderer,
