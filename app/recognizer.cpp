@@ -183,31 +183,34 @@ double best_fit(const std::vector<match::Candidate>& found) {
                          [](double b, const match::Candidate& k) { return std::max(b, k.fitness * k.model_coverage); });
 }
 
-/// The rest of one (segment, model) pair after its multi-start ICP: point-pair features when `with_ppf` (no
-/// model's ICP fitted the segment well), then the best few polished (match/polish.hpp) on the segment's polish
-/// sample, and the symmetric twins of those that fit.
-void finish_pair(std::vector<match::Candidate>& found, const match::Segment& segment, const match::IcpTarget& polish_points,
-                 bool with_ppf, MatchModel& m, const RecognizeParams& p, std::mutex& ppf_mutex, const std::string& what,
-                 std::vector<std::string>& warnings) {
-  if (with_ppf) {
-    std::string why;
-    if (const match::PpfModel* table = ppf_table(m, p.ppf, ppf_mutex, why)) {
-      auto more = match::ppf_candidates(segment.points, *table, m.icp, p.candidates);
-      if (more) found.insert(found.end(), more->begin(), more->end());
-      else warnings.push_back(what + ": PPF: " + more.message());
-    } else {
-      warnings.push_back(what + ": no PPF table: " + why);
-    }
-  }
-  // Only the best few are worth polishing; poses that end up within the generators' duplicate distance of a
-  // better one count once.
+/// The best few of `found` polished (match/polish.hpp) on the segment's polish sample; poses that end up
+/// within the generators' duplicate distance of a better one count once, top_k are kept.
+void polish_best(std::vector<match::Candidate>& found, const match::IcpTarget& polish_points, const MatchModel& m,
+                 const RecognizeParams& p) {
   best_unique(found, p.candidates, static_cast<size_t>(p.candidates.top_k + p.polish_extra));
   match::PolishParams pp = p.polish;
   pp.score_distance_m = p.candidates.fine_max_correspondence_m;
   for (match::Candidate& k : found) k = match::polish_candidate(polish_points, m.dense, k, pp);
   best_unique(found, p.candidates, static_cast<size_t>(p.candidates.top_k));
-  // A box fits as well turned half round: for candidates that fit, their twins under the model's shape
-  // symmetries join them, and colour and correlation sites choose in the verification.
+}
+
+/// Point-pair feature candidates of the pair, polished, join `found` (polished ICP candidates); top_k kept.
+void add_ppf_candidates(std::vector<match::Candidate>& found, const match::Segment& segment,
+                        const match::IcpTarget& polish_points, MatchModel& m, const RecognizeParams& p,
+                        std::mutex& ppf_mutex, const std::string& what, std::vector<std::string>& warnings) {
+  std::string why;
+  const match::PpfModel* table = ppf_table(m, p.ppf, ppf_mutex, why);
+  if (!table) return warnings.push_back(what + ": no PPF table: " + why);
+  auto more = match::ppf_candidates(segment.points, *table, m.icp, p.candidates);
+  if (!more) return warnings.push_back(what + ": PPF: " + more.message());
+  polish_best(*more, polish_points, m, p);
+  found.insert(found.end(), more->begin(), more->end());
+  best_unique(found, p.candidates, static_cast<size_t>(p.candidates.top_k));
+}
+
+/// A box fits as well turned half round: for candidates that fit, their twins under the model's shape
+/// symmetries join them, and colour and correlation sites choose in the verification.
+void add_twins(std::vector<match::Candidate>& found, const MatchModel& m, const RecognizeParams& p) {
   const size_t n = found.size();
   for (size_t i = 0; i < n; ++i) {
     if (found[i].fitness * found[i].model_coverage < p.twins_above_score) continue;
@@ -302,9 +305,10 @@ void generate_candidates(RecognizedImage& im, std::map<int, MatchModel>& models,
       else pr.warnings.push_back(what(pr) + ": ICP: " + icp.message());
     }
   };
-  // Point-pair features for the segments that no model's ICP starts fitted well.
+  // Every pair's ICP candidates polished; then, on the segments that no model fits well even so (best fitness x
+  // coverage below ppf_below_score), point-pair features add theirs; then the symmetric twins.
   std::vector<double> segment_best(im.segments.size(), 0.0);
-  auto finish_work = [&] {
+  auto polish_work = [&] {
     for (size_t k = next++; k < pairs.size(); k = next++) {
       Pair& pr = pairs[k];
       if (!polish_points[pr.segment]) {
@@ -312,8 +316,17 @@ void generate_candidates(RecognizedImage& im, std::map<int, MatchModel>& models,
         pr.found.clear();
         continue;
       }
-      finish_pair(pr.found, im.segments[pr.segment], *polish_points[pr.segment],
-                  segment_best[pr.segment] < p.ppf_below_score, *pr.model, p, ppf_mutex, what(pr), pr.warnings);
+      polish_best(pr.found, *polish_points[pr.segment], *pr.model, p);
+    }
+  };
+  auto ppf_work = [&] {
+    for (size_t k = next++; k < pairs.size(); k = next++) {
+      Pair& pr = pairs[k];
+      if (!polish_points[pr.segment]) continue;
+      if (segment_best[pr.segment] < p.ppf_below_score)
+        add_ppf_candidates(pr.found, im.segments[pr.segment], *polish_points[pr.segment], *pr.model, p, ppf_mutex,
+                           what(pr), pr.warnings);
+      add_twins(pr.found, *pr.model, p);
     }
   };
   const unsigned cores = std::max(1u, std::thread::hardware_concurrency());
@@ -327,8 +340,9 @@ void generate_candidates(RecognizedImage& im, std::map<int, MatchModel>& models,
   };
   run(work);
   run(icp_work);
+  run(polish_work);
   for (const Pair& pr : pairs) segment_best[pr.segment] = std::max(segment_best[pr.segment], best_fit(pr.found));
-  run(finish_work);
+  run(ppf_work);
   for (Pair& pr : pairs) {
     for (std::string& w : pr.warnings) im.warnings.push_back(std::move(w));
     for (match::Candidate& k : pr.found) {
