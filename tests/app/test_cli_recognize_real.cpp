@@ -1,6 +1,7 @@
 // `hvs recognize` end to end on real captures (../shared/data, read only), without any hypothesis and without the
 // ground truth: the PCL milk scene (Kinect), the LM-O sample with the can as the only model, and the two YCB-Video
-// frames with their seven models. Each row of results.csv is compared with scene_gt.json by obj_id and
+// frames with their seven models; and the target shape, five objects apart on a table against eight
+// models, synthesised from the YCB-Video models (bench/make_recognize_scene.py, hvs synth). Each row of results.csv is compared with scene_gt.json by obj_id and
 // translation (the YCB boxes and the mug are compared by position only: a box fits as well turned half round,
 // and the verification, not this test, decides between such twins by colour and sites).
 #include <gtest/gtest.h>
@@ -99,4 +100,23 @@ TEST(CliRecognizeReal, YcbVideoFindsTheAnnotatedObjects) {
   EXPECT_EQ(o.rows_of.count(2) ? o.rows_of.at(2) : 0, 4) << o.detail;
   EXPECT_EQ(o.invented, 0) << o.detail;
   EXPECT_EQ(o.rows, o.matched + o.invented);
+}
+
+TEST(CliRecognizeReal, FiveObjectsAgainstEightModelsOnASyntheticTable) {
+  // The scene of bench/recognize_scene.sh: master chef can, sugar box, gelatin box, mug and foam brick apart on
+  // a table; the potted meat can, the pitcher and the label box are models without an instance.
+  const fs::path dir = test::temp_dir("recognize_target");
+  const test::CliRun made = test::run_command("python3 " + std::string(HVS_SOURCE_DIR) +
+                                              "/bench/make_recognize_scene.py " + dir.string() + " --shared " +
+                                              kData + "/..");
+  ASSERT_EQ(made.code, 0) << made.output;
+  const test::CliRun synth = test::run_cli("synth --dataset " + dir.string() + " --table");
+  ASSERT_EQ(synth.code, 0) << synth.output;
+  // Position only: the mug's handle is out of view and the foam brick's 52.6 x 51.2 mm cross-section lets it
+  // turn a quarter (11.8 mm between the origins); the cans and boxes come within 1 mm and 3 degrees.
+  const Outcome o = recognize(dir.string(), "", "recognize_target_run", 0.015);
+  for (int obj : {1, 3, 8, 14, 21}) EXPECT_EQ((o.found.count({1, obj})), 1u) << "obj " << obj << "\n" << o.detail;
+  EXPECT_EQ(o.rows, 5) << o.detail;
+  EXPECT_EQ(o.invented, 0) << o.detail;
+  fs::remove_all(dir);
 }
