@@ -467,6 +467,7 @@ int run_recognize(const RecognizeCommandArgs& args) {
     rec.scene = SceneRecord{};
     bool failed = false;
     double more_candidates_s = 0;  // candidates of the later rounds: counted in candidates_s, not verify_s
+    engine->backend->keep_renders(true);  // the rounds verify the earlier candidates again, on the same frame
     for (int round = 0;; ++round) {
       hyps.clear();
       for (const CandidateRecord& r : im.candidates) hyps.push_back({r.c.model_id, r.c.T_cam_model, r.c.fitness});
@@ -507,6 +508,7 @@ int run_recognize(const RecognizeCommandArgs& args) {
       more_candidates_s += seconds_since(t_more);
       im.candidates_s += seconds_since(t_more);
     }
+    engine->backend->keep_renders(false);
     if (failed) continue;
     im.verify_s = rec.verify_s = seconds_since(t_verify) - more_candidates_s;
     im.time_s = rec.time_s = seconds_since(t_image);

@@ -1,6 +1,7 @@
 #include "verify/verifier.hpp"
 
 #include <algorithm>
+#include <map>
 #include <string>
 
 #include "render/cpu_renderer.hpp"
@@ -34,7 +35,7 @@ class CpuBackend final : public EvidenceBackend {
   Result<SceneEvidence> score_scene(const ObservedFrame& observed, const std::vector<Hypothesis>& hyps,
                                     const ComposeParams& compose) override {
     if (Status s = evidence_.validate(); !s) return s.error();
-    auto tiles = renderer_.render_tiles(observed.camera, hyps);
+    auto tiles = keep_ ? tiles_reusing(observed.camera, hyps) : renderer_.render_tiles(observed.camera, hyps);
     if (!tiles) return tiles.error();
     SceneEvidence out;
     for (size_t i = 0; i < hyps.size(); ++i) {
@@ -48,10 +49,55 @@ class CpuBackend final : public EvidenceBackend {
     return out;
   }
 
+  void keep_renders(bool on) override {
+    keep_ = on;
+    kept_.clear();
+  }
+
  private:
+  /// A tile depends on the camera, the model and its pose only: the key holds the model id and the pose's bits.
+  static std::string render_key(const Hypothesis& h) {
+    std::string k(reinterpret_cast<const char*>(&h.model_id), sizeof h.model_id);
+    k.append(reinterpret_cast<const char*>(h.T_cam_model.R.data()), 9 * sizeof(double));
+    k.append(reinterpret_cast<const char*>(h.T_cam_model.t.data()), 3 * sizeof(double));
+    return k;
+  }
+
+  /// The kept tiles of hypotheses seen before on this camera, the others rendered (and kept).
+  Result<std::vector<TileRender>> tiles_reusing(const Camera& camera, const std::vector<Hypothesis>& hyps) {
+    const auto same = [](const Camera& a, const Camera& b) {
+      return a.fx == b.fx && a.fy == b.fy && a.cx == b.cx && a.cy == b.cy && a.width == b.width && a.height == b.height;
+    };
+    if (!same(camera, kept_camera_)) kept_.clear(), kept_camera_ = camera;
+    std::vector<TileRender> tiles(hyps.size());
+    std::vector<Hypothesis> missing;
+    std::vector<size_t> where;
+    for (size_t i = 0; i < hyps.size(); ++i) {
+      const auto it = kept_.find(render_key(hyps[i]));
+      if (it == kept_.end()) {
+        missing.push_back(hyps[i]), where.push_back(i);
+        continue;
+      }
+      tiles[i] = it->second;
+      tiles[i].hypothesis = static_cast<int>(i);
+    }
+    auto fresh = renderer_.render_tiles(camera, missing);
+    if (!fresh) return renderer_.render_tiles(camera, hyps);  // the error, naming the request's hypothesis
+    for (size_t k = 0; k < missing.size(); ++k) {
+      TileRender& t = (*fresh)[k];
+      t.hypothesis = static_cast<int>(where[k]);
+      kept_[render_key(missing[k])] = t;
+      tiles[where[k]] = std::move(t);
+    }
+    return tiles;
+  }
+
   const RenderModelLibrary& models_;
   CpuRenderer renderer_;
   EvidenceParams evidence_;
+  bool keep_ = false;
+  Camera kept_camera_;
+  std::map<std::string, TileRender> kept_;
 };
 
 }  // namespace

@@ -36,6 +36,10 @@ class EvidenceBackend {
   /// Evidence plus the scene cells for composition (render/scene_cells.hpp).
   virtual Result<SceneEvidence> score_scene(const ObservedFrame& observed, const std::vector<Hypothesis>& hyps,
                                             const ComposeParams& compose) = 0;
+  /// On: score_scene keeps its renders and reuses them for hypotheses it meets again on the same camera (the
+  /// explaining-away rounds of recognize verify every earlier candidate again); off drops them. Only for calls
+  /// on one model library that does not change meanwhile. Backends that render cheaply ignore it.
+  virtual void keep_renders(bool on) { (void)on; }
 };
 
 /// CPU reference backend: CpuRenderer tiles + score_tile.

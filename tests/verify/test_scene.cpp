@@ -77,6 +77,48 @@ double score_of(const SceneProblem& pb, std::vector<int> set) {
   return evaluate_scene(pb, in).score(pb.params);
 }
 
+// keep_renders: a second call that meets earlier hypotheses again (in another order, with new ones, on the
+// same camera) reuses their tiles and gives exactly what a fresh backend gives; off, nothing is kept.
+TEST(SceneScore, KeptRendersGiveTheSameEvidenceAndCells) {
+  Synthetic s;
+  s.observe({{1, at(-0.06, 0.0, 0.5, 20), 1}, {2, at(0.08, 0.05, 0.6), 1}});
+  const std::vector<Hypothesis> first = {{1, at(-0.06, 0.0, 0.5, 20), 1}, {2, at(0.08, 0.05, 0.6), 1},
+                                         {3, at(0.0, 0.05, 0.6), 1}};
+  const std::vector<Hypothesis> second = {{3, at(0.0, 0.05, 0.6), 1}, {1, at(0.1, -0.1, 0.4, 45), 1},
+                                          {1, at(-0.06, 0.0, 0.5, 20), 1}, {2, at(-0.05, 0.02, 0.55, 30), 1},
+                                          {2, at(0.08, 0.05, 0.6), 1}};
+  const VerifyParams params;
+  auto obs = prepare_observed(s.frame);
+  ASSERT_TRUE(obs.ok());
+  auto kept = make_cpu_backend(s.lib, RenderParams{}, params.evidence);
+  kept->keep_renders(true);
+  ASSERT_TRUE(kept->score_scene(*obs, first, {}).ok());
+  auto reused = kept->score_scene(*obs, second, {});
+  ASSERT_TRUE(reused.ok()) << reused.message();
+  auto fresh = make_cpu_backend(s.lib, RenderParams{}, params.evidence)->score_scene(*obs, second, {});
+  ASSERT_TRUE(fresh.ok()) << fresh.message();
+  ASSERT_EQ(reused->evidence.size(), second.size());
+  for (size_t i = 0; i < second.size(); ++i) {
+    EXPECT_EQ(reused->evidence[i].inlier_px, fresh->evidence[i].inlier_px) << i;
+    EXPECT_EQ(reused->evidence[i].rendered_px, fresh->evidence[i].rendered_px) << i;
+    EXPECT_EQ(reused->evidence[i].conflict_px, fresh->evidence[i].conflict_px) << i;
+    EXPECT_EQ(reused->evidence[i].hue_sum, fresh->evidence[i].hue_sum) << i;
+  }
+  EXPECT_GT(fresh->cells.cells.size(), 3u);
+  EXPECT_EQ(reused->cells.cells.size(), fresh->cells.cells.size());
+  EXPECT_TRUE(reused->cells.entries == fresh->cells.entries);
+  for (size_t c = 0; c < fresh->cells.cells.size() && c < reused->cells.cells.size(); ++c)
+    EXPECT_EQ(reused->cells.cells[c].pixels, fresh->cells.cells[c].pixels) << c;
+  // An unknown model is still named by its place in the request, kept tiles or not.
+  std::vector<Hypothesis> bad = second;
+  bad[3].model_id = 77;
+  auto e = kept->score_scene(*obs, bad, {});
+  ASSERT_FALSE(e.ok());
+  EXPECT_NE(e.message().find("77"), std::string::npos) << e.message();
+  kept->keep_renders(false);
+  EXPECT_TRUE(kept->score_scene(*obs, second, {}).ok());
+}
+
 TEST(SceneScore, CellsEqualThePixelByPixelReferenceOnEverySubset) {
   Synthetic s;
   s.observe({{1, at(-0.06, 0.0, 0.5, 20), 1}, {2, at(0.08, 0.05, 0.6), 1}, {1, at(0.02, -0.03, 0.7), 1}});
