@@ -114,7 +114,9 @@ json image_report(const RecognizedImage& im) {
     }
   j["objects"] = objects;
   if (im.verification.scene)
-    j["scene"] = {{"score", num(im.verification.scene->score)}, {"members", im.verification.scene->members}};
+    j["scene"] = {{"score", num(im.verification.scene->score)},
+                  {"members", im.verification.scene->members},
+                  {"clutter_weight", im.clutter_weight}};
   if (im.done) j["verification"] = image_json(im.verification);
   j["time_s"] = num(im.time_s);
   j["timing"] = {{"load_s", num(im.load_s)},     {"segment_s", num(im.segment_s)},
@@ -476,6 +478,7 @@ int run_recognize(const RecognizeCommandArgs& args) {
         sp.support = SupportPlane{im.plane->normal, im.plane->d};
         sp.clutter_weight = params.clutter_weight;
       }
+      im.clutter_weight = sp.clutter_weight;
       if (hyps.empty()) break;
       auto sv = verify_scene(*engine->backend, library, *frame, hyps, vparams, sp, search_params);
       if (!sv) {

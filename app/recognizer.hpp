@@ -102,6 +102,7 @@ struct SkippedPair {
 struct RecognizedImage {
   int scene_id = 0, im_id = 0;
   bool done = false;
+  double clutter_weight = 0;  ///< w_clutter of the image's scene search (RecognizeParams::clutter_weight with a plane)
   std::string error;
   std::string method = "none";  ///< change_detection | world | plane
   std::string source;           ///< the before frame or the world file used

@@ -121,6 +121,7 @@ void expect_report_structure(const json& rep, const std::string& method) {
   const json& scene = im.at("scene");
   EXPECT_GT(scene.at("score").get<double>(), 5000);
   EXPECT_EQ(scene.at("members").size(), im.at("objects").size());
+  EXPECT_EQ(scene.at("clutter_weight").get<double>(), 1.0);  // every path here has a support plane
   for (const json& o : im.at("objects"))
     EXPECT_TRUE(im.at("candidates").at(o.at("candidate").get<int>()).at("accepted").get<bool>());
   EXPECT_TRUE(rep.at("errors").empty()) << rep.at("errors").dump(1);
