@@ -297,20 +297,20 @@ void generate_candidates(RecognizedImage& im, std::map<int, MatchModel>& models,
   auto what = [&](const Pair& pr) {
     return "segment " + std::to_string(pr.segment) + ", obj_id " + std::to_string(pr.model->icp.model_id);
   };
-  auto icp_work = [&] {
+  // Each pair's multi-start ICP, then its candidates polished -- largest segments first, as the pairs' costs grow
+  // with their segments and the longest should not come last. Then, on the segments that no model fits well
+  // even so (best fitness x coverage below ppf_below_score), point-pair features add theirs; then the twins.
+  std::vector<size_t> schedule(pairs.size());
+  std::iota(schedule.begin(), schedule.end(), size_t{0});
+  std::stable_sort(schedule.begin(), schedule.end(), [&](size_t x, size_t y) {
+    return im.segments[pairs[x].segment].points.size() > im.segments[pairs[y].segment].points.size();
+  });
+  auto pair_work = [&] {
     for (size_t k = next++; k < pairs.size(); k = next++) {
-      Pair& pr = pairs[k];
+      Pair& pr = pairs[schedule[k]];
       auto icp = match::icp_candidates(im.segments[pr.segment].points, pr.model->icp, im.plane, p.candidates);
       if (icp) pr.found = std::move(icp).value();
       else pr.warnings.push_back(what(pr) + ": ICP: " + icp.message());
-    }
-  };
-  // Every pair's ICP candidates polished; then, on the segments that no model fits well even so (best fitness x
-  // coverage below ppf_below_score), point-pair features add theirs; then the symmetric twins.
-  std::vector<double> segment_best(im.segments.size(), 0.0);
-  auto polish_work = [&] {
-    for (size_t k = next++; k < pairs.size(); k = next++) {
-      Pair& pr = pairs[k];
       if (!polish_points[pr.segment]) {
         pr.warnings.push_back(what(pr) + ": the segment has too few points for its polish sample");
         pr.found.clear();
@@ -319,6 +319,7 @@ void generate_candidates(RecognizedImage& im, std::map<int, MatchModel>& models,
       polish_best(pr.found, *polish_points[pr.segment], *pr.model, p);
     }
   };
+  std::vector<double> segment_best(im.segments.size(), 0.0);
   auto ppf_work = [&] {
     for (size_t k = next++; k < pairs.size(); k = next++) {
       Pair& pr = pairs[k];
@@ -339,8 +340,7 @@ void generate_candidates(RecognizedImage& im, std::map<int, MatchModel>& models,
     for (std::thread& t : threads) t.join();
   };
   run(work);
-  run(icp_work);
-  run(polish_work);
+  run(pair_work);
   for (const Pair& pr : pairs) segment_best[pr.segment] = std::max(segment_best[pr.segment], best_fit(pr.found));
   run(ppf_work);
   for (Pair& pr : pairs) {
