@@ -21,6 +21,14 @@ namespace fs = std::filesystem;
 inline const std::string kDemo = std::string(HVS_SOURCE_DIR) + "/assets/demo";
 inline const std::string kLmo = std::string(HVS_SHARED_DATA) + "/bop_lmo_sample";
 
+/// A whole file as bytes ("" when it cannot be read).
+inline std::string read_text(const fs::path& p) {
+  std::ifstream in(p, std::ios::binary);
+  std::ostringstream ss;
+  ss << in.rdbuf();
+  return ss.str();
+}
+
 inline std::unique_ptr<v1::HypothesisVerifier::Stub> stub_for(const std::string& address,
                                                                       server::ChannelOptions o = {}) {
   o.target = address;
