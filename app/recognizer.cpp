@@ -3,14 +3,12 @@
 #include <Eigen/Geometry>
 
 #include <algorithm>
-#include <atomic>
 #include <cmath>
-#include <functional>
 #include <mutex>
 #include <numeric>
-#include <thread>
 
 #include "core/bop.hpp"
+#include "core/parallel.hpp"
 
 namespace hvs::app {
 
@@ -228,22 +226,16 @@ void build_ppf_tables(std::map<int, MatchModel>& models, const RecognizeParams& 
   std::vector<MatchModel*> todo;
   for (auto& [id, m] : models)
     if (!m.ppf_tried) todo.push_back(&m);
-  std::atomic<size_t> next{0};
-  auto work = [&] {
-    for (size_t k = next++; k < todo.size(); k = next++) {
-      MatchModel& m = *todo[k];
-      auto ppf = match::PpfModel::create(*m.model, p.ppf);
-      if (ppf) m.ppf = std::move(ppf).value();
-      else m.ppf_error = ppf.message();
-      m.ppf_tried = true;
-    }
-  };
-  const unsigned cores = std::max(1u, std::thread::hardware_concurrency());
-  const size_t n = std::min(todo.size(), static_cast<size_t>(p.threads > 0 ? p.threads : static_cast<int>(cores)));
-  std::vector<std::thread> pool;
-  for (size_t t = 1; t < n; ++t) pool.emplace_back(work);
-  work();
-  for (std::thread& t : pool) t.join();
+  parallel_for(
+      todo.size(),
+      [&](size_t k) {
+        MatchModel& m = *todo[k];
+        auto ppf = match::PpfModel::create(*m.model, p.ppf);
+        if (ppf) m.ppf = std::move(ppf).value();
+        else m.ppf_error = ppf.message();
+        m.ppf_tried = true;
+      },
+      static_cast<size_t>(std::max(0, p.threads)));
 }
 
 /// Step 2: candidates for every (segment, model) that fits, on `threads` threads (0: one per core); the pairs'
@@ -290,13 +282,11 @@ void generate_candidates(RecognizedImage& im, std::map<int, MatchModel>& models,
     if (t) polish_points[s] = std::move(t).value();
   };
   std::mutex ppf_mutex;
-  std::atomic<size_t> next{0};
-  auto work = [&] {
-    for (size_t k = next++; k < polish_points.size(); k = next++) polish_sample(k);
-  };
   auto what = [&](const Pair& pr) {
     return "segment " + std::to_string(pr.segment) + ", obj_id " + std::to_string(pr.model->icp.model_id);
   };
+  const size_t threads = static_cast<size_t>(std::max(0, p.threads));
+  parallel_for(polish_points.size(), polish_sample, threads);
   // Each pair's multi-start ICP, then its candidates polished -- largest segments first, as the pairs' costs grow
   // with their segments and the longest should not come last. Then, on the segments that no model fits well
   // even so (best fitness x coverage below ppf_below_score), point-pair features add theirs; then the twins.
@@ -305,44 +295,34 @@ void generate_candidates(RecognizedImage& im, std::map<int, MatchModel>& models,
   std::stable_sort(schedule.begin(), schedule.end(), [&](size_t x, size_t y) {
     return im.segments[pairs[x].segment].points.size() > im.segments[pairs[y].segment].points.size();
   });
-  auto pair_work = [&] {
-    for (size_t k = next++; k < pairs.size(); k = next++) {
-      Pair& pr = pairs[schedule[k]];
-      auto icp = match::icp_candidates(im.segments[pr.segment].points, pr.model->icp, im.plane, p.candidates);
-      if (icp) pr.found = std::move(icp).value();
-      else pr.warnings.push_back(what(pr) + ": ICP: " + icp.message());
-      if (!polish_points[pr.segment]) {
-        pr.warnings.push_back(what(pr) + ": the segment has too few points for its polish sample");
-        pr.found.clear();
-        continue;
-      }
-      polish_best(pr.found, *polish_points[pr.segment], *pr.model, p);
-    }
-  };
+  parallel_for(
+      pairs.size(),
+      [&](size_t k) {
+        Pair& pr = pairs[schedule[k]];
+        auto icp = match::icp_candidates(im.segments[pr.segment].points, pr.model->icp, im.plane, p.candidates);
+        if (icp) pr.found = std::move(icp).value();
+        else pr.warnings.push_back(what(pr) + ": ICP: " + icp.message());
+        if (!polish_points[pr.segment]) {
+          pr.warnings.push_back(what(pr) + ": the segment has too few points for its polish sample");
+          pr.found.clear();
+          return;
+        }
+        polish_best(pr.found, *polish_points[pr.segment], *pr.model, p);
+      },
+      threads);
   std::vector<double> segment_best(im.segments.size(), 0.0);
-  auto ppf_work = [&] {
-    for (size_t k = next++; k < pairs.size(); k = next++) {
-      Pair& pr = pairs[k];
-      if (!polish_points[pr.segment]) continue;
-      if (segment_best[pr.segment] < p.ppf_below_score)
-        add_ppf_candidates(pr.found, im.segments[pr.segment], *polish_points[pr.segment], *pr.model, p, ppf_mutex,
-                           what(pr), pr.warnings);
-      add_twins(pr.found, *pr.model, p);
-    }
-  };
-  const unsigned cores = std::max(1u, std::thread::hardware_concurrency());
-  const size_t n_threads = std::max<size_t>(1, p.threads > 0 ? static_cast<size_t>(p.threads) : cores);
-  auto run = [&](const std::function<void()>& f) {
-    next = 0;
-    std::vector<std::thread> threads;
-    for (size_t t = 1; t < n_threads; ++t) threads.emplace_back(f);
-    f();
-    for (std::thread& t : threads) t.join();
-  };
-  run(work);
-  run(pair_work);
   for (const Pair& pr : pairs) segment_best[pr.segment] = std::max(segment_best[pr.segment], best_fit(pr.found));
-  run(ppf_work);
+  parallel_for(
+      pairs.size(),
+      [&](size_t k) {
+        Pair& pr = pairs[k];
+        if (!polish_points[pr.segment]) return;
+        if (segment_best[pr.segment] < p.ppf_below_score)
+          add_ppf_candidates(pr.found, im.segments[pr.segment], *polish_points[pr.segment], *pr.model, p, ppf_mutex,
+                             what(pr), pr.warnings);
+        add_twins(pr.found, *pr.model, p);
+      },
+      threads);
   for (Pair& pr : pairs) {
     for (std::string& w : pr.warnings) im.warnings.push_back(std::move(w));
     for (match::Candidate& k : pr.found) {

@@ -2,8 +2,8 @@
 
 #include <algorithm>
 #include <string>
-#include <thread>
 
+#include "core/parallel.hpp"
 #include "render/cpu_raster.hpp"
 
 namespace hvs {
@@ -38,24 +38,6 @@ Result<std::vector<Job>> prepare(const RenderModelLibrary& models, const RenderP
 }
 
 raster::RasterParams raster_params(const RenderParams& p) { return {p.near_m, p.far_m, p.ambient}; }
-
-/// Runs f(0..n-1) on up to one thread per core; task i goes to thread i mod T, so the result does not depend
-/// on scheduling as long as tasks write disjoint outputs.
-template <typename F>
-void parallel_for(size_t n, F&& f) {
-  const size_t threads = std::min<size_t>(n, std::max(1u, std::thread::hardware_concurrency()));
-  if (threads <= 1) {
-    for (size_t i = 0; i < n; ++i) f(i);
-    return;
-  }
-  std::vector<std::thread> pool;
-  pool.reserve(threads);
-  for (size_t k = 0; k < threads; ++k)
-    pool.emplace_back([&f, k, threads, n] {
-      for (size_t i = k; i < n; i += threads) f(i);
-    });
-  for (std::thread& t : pool) t.join();
-}
 
 }  // namespace
 
@@ -99,7 +81,7 @@ Result<FullFrameRender> CpuRenderer::render_full(const Camera& camera, const std
   out.instance = Image<int32_t>(camera.width, camera.height, 0);
   // One band of rows per core: every band draws all hypotheses in request order, so each pixel sees the same
   // sequence of fragments as in a single-threaded pass.
-  const int bands = std::clamp(static_cast<int>(std::thread::hardware_concurrency()), 1, camera.height);
+  const int bands = std::clamp(static_cast<int>(worker_count()), 1, camera.height);
   const int band_rows = (camera.height + bands - 1) / bands;
   parallel_for(static_cast<size_t>(bands), [&](size_t b) {
     const int row_begin = static_cast<int>(b) * band_rows;

@@ -6,8 +6,8 @@
 #include <cstring>
 #include <numeric>
 #include <string>
-#include <thread>
 
+#include "core/parallel.hpp"
 #include "render/hsv.hpp"
 
 namespace hvs {
@@ -267,12 +267,11 @@ Result<SceneCells> build_cells(const ObservedFrame& obs, const std::vector<TileR
   }
   // Rows in contiguous blocks, one builder per thread, merged at the end (the cells are canonical: the same
   // whatever the split). In each row, every tile that spans it visits its own columns only.
-  const unsigned n_threads = std::clamp(std::thread::hardware_concurrency(), 1u, 8u);
-  const int blocks = std::min<int>(static_cast<int>(n_threads), std::max(1, H / 16));
+  const int blocks = std::min(static_cast<int>(std::min<size_t>(worker_count(), 8)), std::max(1, H / 16));
   std::vector<CellBuilder> builders(blocks);
-  auto run_rows = [&](int block) {
+  parallel_ranges(static_cast<size_t>(H), static_cast<size_t>(blocks), [&](size_t block, size_t v_first, size_t v_last) {
     CellBuilder& builder = builders[block];
-    const int v_begin = H * block / blocks, v_end = H * (block + 1) / blocks;
+    const int v_begin = static_cast<int>(v_first), v_end = static_cast<int>(v_last);
     std::vector<std::vector<CellBuilder::PixelEntry>> column(W);
     std::vector<float> points(3 * static_cast<size_t>(W));
     std::vector<int> row_tiles;
@@ -301,15 +300,7 @@ Result<SceneCells> build_cells(const ObservedFrame& obs, const std::vector<TileR
         column[u].clear();
       }
     }
-  };
-  if (blocks == 1) {
-    run_rows(0);
-  } else {
-    std::vector<std::thread> pool;
-    for (int b = 1; b < blocks; ++b) pool.emplace_back(run_rows, b);
-    run_rows(0);
-    for (std::thread& t : pool) t.join();
-  }
+  });
   for (int b = 1; b < blocks; ++b) builders[0].merge(std::move(builders[b]));
   return builders[0].finish(obs.stride, std::move(photometric));
 }

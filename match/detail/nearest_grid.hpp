@@ -11,9 +11,9 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
-#include <thread>
 #include <vector>
 
+#include "core/parallel.hpp"
 #include "match/detail/kdtree.hpp"
 
 namespace hvs::match::detail {
@@ -91,12 +91,9 @@ class NearestGrid {
   /// f(z0, z1) for contiguous slabs [z0, z1) of the grid's z range, one per core (at most 8).
   template <class F>
   void for_slabs(F&& f) const {
-    const int n = std::min({dims_[2], 8, static_cast<int>(std::max(1u, std::thread::hardware_concurrency()))});
-    if (n <= 1) return f(0, dims_[2]);
-    std::vector<std::thread> pool;
-    for (int t = 1; t < n; ++t) pool.emplace_back([&f, t, n, this] { f(dims_[2] * t / n, dims_[2] * (t + 1) / n); });
-    f(0, dims_[2] / n);
-    for (std::thread& th : pool) th.join();
+    const size_t n = std::min({static_cast<size_t>(dims_[2]), size_t{8}, worker_count()});
+    parallel_ranges(static_cast<size_t>(dims_[2]), n,
+                    [&](size_t, size_t z0, size_t z1) { f(static_cast<int>(z0), static_cast<int>(z1)); });
   }
 
   Eigen::Vector3f origin_ = Eigen::Vector3f::Zero();
