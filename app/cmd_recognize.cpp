@@ -168,6 +168,7 @@ json params_report(const RecognizeParams& p) {
             {"coarse_max_correspondence_m", c.coarse_max_correspondence_m},
             {"fine_max_correspondence_m", c.fine_max_correspondence_m},
             {"fine_max_iterations", c.fine_max_iterations},
+            {"fine_stall_iterations", c.fine_stall_iterations},
             {"segment_voxel_m", c.segment_voxel_m},
             {"coarse_segment_voxel_m", c.coarse_segment_voxel_m},
             {"fine_rotation_epsilon_rad", c.fine_rotation_epsilon_rad},

@@ -278,7 +278,9 @@ void generate_candidates(RecognizedImage& im, std::map<int, MatchModel>& models,
       pts.push_back(im.segments[s].points[i]);
     std::vector<Eigen::Vector3f> normals(pts.size(), Eigen::Vector3f::UnitZ());  // the polish uses none
     auto t = match::IcpTarget::create(std::move(pts), std::move(normals));
-    if (t) t = t->with_lookup(0.002, std::max(p.polish.max_pair_m, p.candidates.fine_max_correspondence_m));
+    if (t)
+      t = t->with_lookup(0.002, std::max(p.polish.max_pair_m, p.candidates.fine_max_correspondence_m),
+                         match::IcpTarget::Fill::OnDemand);  // the polishes visit a small part of it
     if (t) polish_points[s] = std::move(t).value();
   };
   std::mutex ppf_mutex;

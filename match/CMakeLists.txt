@@ -23,3 +23,4 @@ target_compile_definitions(hvs_match PRIVATE ${PCL_DEFINITIONS})
 target_link_libraries(hvs_match
   PUBLIC hvs::core
   PRIVATE hvs::warnings pcl_common pcl_surface)  # only ConvexHull (qhull) is used; the tests use the rest
+set_source_files_properties(icp.cpp polish.cpp candidates.cpp PROPERTIES COMPILE_OPTIONS "-O3")

@@ -73,6 +73,7 @@ IcpParams icp_params(const CandidateParams& p, bool fine) {
   ip.max_iterations = fine ? p.fine_max_iterations : p.coarse_iterations;
   ip.reject_backfacing = p.reject_backfacing;
   if (fine) ip.rotation_epsilon_rad = p.fine_rotation_epsilon_rad, ip.translation_epsilon_m = p.fine_translation_epsilon_m;
+  if (fine) ip.stall_iterations = p.fine_stall_iterations;
   return ip;
 }
 
@@ -154,6 +155,7 @@ Status CandidateParams::validate() const {
   if (Status s = at_least("refine_best", refine_best, 1); !s) return s;
   if (Status s = at_least("top_k", top_k, 1); !s) return s;
   if (Status s = at_least("fine_max_iterations", fine_max_iterations, 1); !s) return s;
+  if (Status s = at_least("fine_stall_iterations", fine_stall_iterations, 0); !s) return s;
   for (auto [what, v] : {std::pair{"candidates: coarse_max_correspondence_m", coarse_max_correspondence_m},
                          {"candidates: fine_max_correspondence_m", fine_max_correspondence_m},
                          {"candidates: segment_voxel_m", segment_voxel_m},

@@ -52,6 +52,7 @@ struct CandidateParams {
   double coarse_max_correspondence_m = 0.03;  ///< pairing distance of the coarse iterations [m]
   double fine_max_correspondence_m = 0.01;    ///< pairing distance of the refinement and the scores [m]
   int fine_max_iterations = 50;               ///< refinement iterations at most
+  int fine_stall_iterations = 12;             ///< ... stopped after this many without a better fit (IcpParams)
   double segment_voxel_m = 0.004;             ///< segment points are subsampled on this grid [m] ...
   double coarse_segment_voxel_m = 0.008;      ///< ... and for the coarse iterations of every start on this one [m]
   double fine_rotation_epsilon_rad = 1e-4;    ///< the refinement has converged when an update turns less than

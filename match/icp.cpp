@@ -5,6 +5,7 @@
 #include <Eigen/Geometry>
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <sstream>
 #include <unordered_map>
 
@@ -37,11 +38,11 @@ bool IcpTarget::nearest(const Eigen::Vector3f& q, size_t& index, float& dist2) c
 }
 bool IcpTarget::has_lookup() const { return impl_->grid.has_value(); }
 
-Result<IcpTarget> IcpTarget::with_lookup(double cell_m, double margin_m) const {
+Result<IcpTarget> IcpTarget::with_lookup(double cell_m, double margin_m, Fill fill) const {
   if (Status s = detail::require_positive("icp target: lookup cell_m", cell_m); !s) return s.error();
   if (Status s = detail::require_positive("icp target: lookup margin_m", margin_m); !s) return s.error();
   auto impl = std::make_shared<Impl>(impl_->points, impl_->normals);
-  impl->grid.emplace(impl->points, impl->tree, cell_m, margin_m);
+  impl->grid.emplace(impl->points, impl->tree, cell_m, margin_m, fill == Fill::OnDemand);
   IcpTarget t;
   t.impl_ = std::move(impl);
   return t;
@@ -130,6 +131,10 @@ Status IcpParams::validate() const {
   if (max_iterations < 1) return Error{"icp: max_iterations must be >= 1 (got " + std::to_string(max_iterations) + ")"};
   if (Status s = detail::require_positive("icp: rotation_epsilon_rad", rotation_epsilon_rad); !s) return s;
   if (Status s = detail::require_positive("icp: translation_epsilon_m", translation_epsilon_m); !s) return s;
+  if (stall_iterations < 0)
+    return Error{"icp: stall_iterations must be >= 0 (got " + std::to_string(stall_iterations) + ")"};
+  if (!(stall_fraction > 0 && stall_fraction < 1))
+    return Error{"icp: stall_fraction must be in (0, 1) (got " + std::to_string(stall_fraction) + ")"};
   return Status::Ok();
 }
 
@@ -166,9 +171,11 @@ Pairs pair_up(const std::vector<Eigen::Vector3f>& src, const IcpTarget::Impl& tg
     J.head<3>() = p.cast<double>().cross(n.cast<double>());
     J.tail<3>() = n.cast<double>();
     const double r = n.cast<double>().dot((p - q).cast<double>());
-    pr.H.noalias() += J * J.transpose();
+    for (int a = 0; a < 6; ++a)  // the lower triangle of J J^T; the upper is mirrored below
+      for (int b = 0; b <= a; ++b) pr.H(a, b) += J(a) * J(b);
     pr.g.noalias() += J * r;
   }
+  pr.H.triangularView<Eigen::StrictlyUpper>() = pr.H.transpose();
   return pr;
 }
 
@@ -185,9 +192,21 @@ Result<IcpResult> icp_point_to_plane(const std::vector<Eigen::Vector3f>& source,
   const std::optional<Eigen::Vector3d> eye = p.reject_backfacing ? viewpoint : std::nullopt;
   IcpResult res;
   Pose T = initial.orthonormalized();
+  const double max_d2 = p.max_correspondence_m * p.max_correspondence_m;
+  double lowest_cost = std::numeric_limits<double>::infinity();
+  int since_lowest = 0;
   for (int it = 0; it < p.max_iterations; ++it) {
     const Pairs pr = pair_up(source, target.impl(), T, p.max_correspondence_m, eye);
     if (pr.inliers < 6) break;  // too few pairs to fix 6 degrees of freedom
+    if (p.stall_iterations > 0) {
+      const double cost = (pr.sum_d2 + static_cast<double>(source.size() - pr.inliers) * max_d2) /
+                          static_cast<double>(source.size());
+      if (cost < (1 - p.stall_fraction) * lowest_cost) lowest_cost = cost, since_lowest = 0;
+      else if (++since_lowest >= p.stall_iterations) {
+        res.stalled = true;
+        break;
+      }
+    }
     const Eigen::Matrix<double, 6, 1> x = pr.H.ldlt().solve(-pr.g);
     if (!x.allFinite()) break;
     const Eigen::Vector3d omega = x.head<3>(), tau = x.tail<3>();

@@ -16,8 +16,15 @@ struct IcpParams {
   double rotation_epsilon_rad = 1e-5;    ///< converged when an update rotates less than this [rad] ...
   double translation_epsilon_m = 1e-6;   ///< ... and translates less than this [m]
   bool reject_backfacing = false;        ///< drop pairs whose target normal faces away from the viewpoint
+  /// Stop early, not converged, when the truncated cost (mean over source points of min(d^2, max_corr^2)) has
+  /// not fallen below (1 - stall_fraction) x its lowest so far for this many iterations; 0: never. Closest
+  /// points that jump between neighbours (a lookup table's cells, a solid of revolution turning about its axis)
+  /// keep the updates above the epsilons while the fit no longer improves.
+  int stall_iterations = 0;
+  double stall_fraction = 1e-3;
 
-  /// Names the first bad field: distances and epsilons finite and > 0, max_iterations >= 1.
+  /// Names the first bad field: distances and epsilons finite and > 0, max_iterations >= 1, stall_iterations
+  /// >= 0, stall_fraction in (0, 1).
   Status validate() const;
 };
 
@@ -34,8 +41,11 @@ class IcpTarget {
   /// over the bounding box grown by `margin_m`. Pairing then costs one array read instead of a tree search;
   /// the point found is within half a cell diagonal of the nearest, and none is found farther than margin_m
   /// from the bounding box (or from every point): keep every pairing distance used with it <= margin_m.
+  /// Filled on demand, a cell is searched with the kD-tree the first time a query lands in it (thread-safe, the
+  /// same answers as the eager fill): cheaper for a table that is built per image and queried in a small part.
   /// Errors: cell or margin <= 0.
-  Result<IcpTarget> with_lookup(double cell_m, double margin_m) const;
+  enum class Fill { Eager, OnDemand };
+  Result<IcpTarget> with_lookup(double cell_m, double margin_m, Fill fill = Fill::Eager) const;
   bool has_lookup() const;
   /// The nearest target point to q (index, squared distance [m^2]), through the lookup table when there is
   /// one; false for an empty target, or outside the table.
@@ -54,6 +64,7 @@ struct IcpResult {
   double inlier_rmse = 0; ///< RMS point-to-point distance over the inliers [m]
   int iterations = 0;     ///< updates applied
   bool converged = false; ///< the last update was below both epsilons
+  bool stalled = false;   ///< stopped by IcpParams::stall_iterations
 };
 
 /// Minimises sum (n_q . (T p - q))^2 over pairs (p, nearest q), linearised about the current pose (small-angle

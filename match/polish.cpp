@@ -81,6 +81,12 @@ Candidate polish_candidate(const IcpTarget& segment, const CandidateModel& model
     x = T * mp[i].cast<double>();
     return (T.R * mn[i].cast<double>()).dot(x) < -params.min_view_cos * x.norm();
   };
+  // A cheaper first test over all model points, in the model frame: with the camera at c = R^T (-t), a point
+  // whose normal does not point towards the camera (n . (p - c) >= 0, up to rounding far below the strict
+  // margin `facing` asks for) cannot face it.
+  auto may_face = [&](const Eigen::Vector3d& c, size_t i) {
+    return mn[i].cast<double>().dot(mp[i].cast<double>() - c) < 1e-9;
+  };
   std::vector<Eigen::Vector3d> from, to;  // model point (camera frame) -> segment point
   from.reserve(seg.size() + mp.size()), to.reserve(seg.size() + mp.size());
   // The pairs at pose T (when `collect`) and the truncated symmetric chamfer cost: the mean of min(d^2,
@@ -103,8 +109,9 @@ Candidate polish_candidate(const IcpTarget& segment, const CandidateModel& model
       if (collect && near && facing(T, j, x)) from.push_back(x), to.push_back(s.cast<double>());
     }
     // Facing model point -> nearest segment point.
+    const Eigen::Vector3d eye = T_model_cam.t;  // the camera in the model frame
     for (size_t i = 0; i < mp.size(); ++i) {
-      if (!facing(T, i, x)) continue;
+      if (!may_face(eye, i) || !facing(T, i, x)) continue;
       ++n_model;
       const bool near = seg_tree.nearest(x.cast<float>(), j, d2) && d2 <= max_d2;
       cost_model += near ? d2 : max_d2;

@@ -4,13 +4,17 @@
 // A query is then one array read: the answer is the exact nearest point for queries at cell centres and within
 // half a cell diagonal of it elsewhere -- plenty for ICP pairing, whose residuals use the point's tangent plane.
 // Queries outside the grid (farther than `margin` from the bounding box, so from every point) find nothing.
-// The table is filled whichever way costs less: a kD-tree search per cell, or by splatting every point into
+// Filled on demand, a cell is searched with the kD-tree the first time a query lands in it (the answer is the
+// same as the eager tree fill's): for a table that few queries visit, such as a segment's, which the polish
+// queries only near the model. Eagerly, the table is filled whichever way costs less: a kD-tree search per cell, or by splatting every point into
 // the cells within margin + half a cell diagonal of it (a cell no point reaches that way holds none; such
 // cells are farther than the margin from every point, beyond any pairing distance used with the table).
 #include <Eigen/Core>
 #include <algorithm>
+#include <atomic>
 #include <cmath>
 #include <cstdint>
+#include <memory>
 #include <vector>
 
 #include "core/parallel.hpp"
@@ -20,9 +24,10 @@ namespace hvs::match::detail {
 
 class NearestGrid {
  public:
-  /// `cell` [m] is grown when the grid would have more than `max_cells` cells.
+  /// `cell` [m] is grown when the grid would have more than `max_cells` cells. On demand, `tree` must outlive
+  /// the table (it is searched by lookup()); lookups may then run on several threads at once.
   NearestGrid(const std::vector<Eigen::Vector3f>& points, const KdTree& tree, double cell, double margin,
-              size_t max_cells = size_t{1} << 23) {
+              bool on_demand = false, size_t max_cells = size_t{1} << 23) {
     if (points.empty()) return;
     Eigen::Vector3f lo = points.front(), hi = points.front();
     for (const auto& p : points) lo = lo.cwiseMin(p), hi = hi.cwiseMax(p);
@@ -34,16 +39,29 @@ class NearestGrid {
     }
     cell_ = static_cast<float>(cell);
     origin_ = lo - Eigen::Vector3f::Constant(static_cast<float>(margin));
-    const size_t n_cells = static_cast<size_t>(dims_[0]) * dims_[1] * dims_[2];
+    for (int a = 0; a < 3; ++a) bricks_[a] = (dims_[a] + kBrick - 1) / kBrick;
+    n_cells_ = static_cast<size_t>(dims_[0]) * dims_[1] * dims_[2];
+    const size_t n_slots = static_cast<size_t>(bricks_[0]) * bricks_[1] * bricks_[2] * kBrick * kBrick * kBrick;
+    if (on_demand) {
+      tree_ = &tree;
+      lazy_ = std::make_unique<std::atomic<int32_t>[]>(n_slots);  // value-initialised: 0, not searched yet
+      return;
+    }
+    narrow_ = points.size() < kNone16;
+    if (narrow_) index16_.assign(n_slots, kNone16);
+    else index32_.assign(n_slots, -1);
+    auto set = [&](size_t k, size_t i) {
+      if (narrow_) index16_[k] = static_cast<uint16_t>(i);
+      else index32_[k] = static_cast<int32_t>(i);
+    };
     const double reach = margin + cell * std::sqrt(3.0) / 2;
     const int r = static_cast<int>(std::ceil(reach / cell));
     const double splat_cost = static_cast<double>(points.size()) * std::pow(2.0 * r + 1, 3) * 3e-9;
-    const double tree_cost = static_cast<double>(n_cells) * 3e-7;
+    const double tree_cost = static_cast<double>(n_cells_) * 3e-7;
     // Both fills run on the cores in slabs of z: a cell is written by its slab's thread only, and sees the
     // points in the same order, so the table is the same whatever the threads.
     if (splat_cost < tree_cost) {
-      index_.assign(n_cells, -1);
-      std::vector<float> best(n_cells, static_cast<float>(reach * reach));
+      std::vector<float> best(n_slots, static_cast<float>(reach * reach));
       for_slabs([&](int z0, int z1) {
         for (size_t i = 0; i < points.size(); ++i) {
           const Eigen::Vector3f f = (points[i] - origin_) / cell_;
@@ -51,43 +69,68 @@ class NearestGrid {
           for (int z = std::max(z0, cz - r); z <= std::min(z1 - 1, cz + r); ++z)
             for (int y = std::max(0, cy - r); y <= std::min(dims_[1] - 1, cy + r); ++y)
               for (int x = std::max(0, cx - r); x <= std::min(dims_[0] - 1, cx + r); ++x) {
-                const size_t k = (static_cast<size_t>(z) * dims_[1] + y) * dims_[0] + x;
-                const Eigen::Vector3f c = origin_ + cell_ * Eigen::Vector3f(x + 0.5f, y + 0.5f, z + 0.5f);
-                const float d2 = (c - points[i]).squaredNorm();
-                if (d2 < best[k]) best[k] = d2, index_[k] = static_cast<int32_t>(i);
+                const size_t k = slot(x, y, z);
+                const float d2 = (centre(x, y, z) - points[i]).squaredNorm();
+                if (d2 < best[k]) best[k] = d2, set(k, i);
               }
         }
       });
       return;
     }
-    index_.resize(n_cells);
     for_slabs([&](int z0, int z1) {
-      size_t k = static_cast<size_t>(z0) * dims_[1] * dims_[0];
       for (int z = z0; z < z1; ++z)
         for (int y = 0; y < dims_[1]; ++y)
-          for (int x = 0; x < dims_[0]; ++x, ++k) {
-            const Eigen::Vector3f c = origin_ + cell_ * Eigen::Vector3f(x + 0.5f, y + 0.5f, z + 0.5f);
+          for (int x = 0; x < dims_[0]; ++x) {
             size_t j = 0;
             float d2 = 0;
-            tree.nearest(c, j, d2);
-            index_[k] = static_cast<int32_t>(j);
+            tree.nearest(centre(x, y, z), j, d2);
+            set(slot(x, y, z), j);
           }
     });
   }
-  bool empty() const { return index_.empty(); }
+  bool empty() const { return n_cells_ == 0; }
   double cell() const { return cell_; }
-  size_t cells() const { return index_.size(); }
+  size_t cells() const { return n_cells_; }
 
   /// The table's nearest point to q, or -1 outside the grid (or, splatted, beyond the margin of every point).
   int32_t lookup(const Eigen::Vector3f& q) const {
     const Eigen::Vector3f f = (q - origin_) / cell_;
-    const int x = static_cast<int>(std::floor(f.x())), y = static_cast<int>(std::floor(f.y())),
-              z = static_cast<int>(std::floor(f.z()));
-    if (x < 0 || y < 0 || z < 0 || x >= dims_[0] || y >= dims_[1] || z >= dims_[2]) return -1;
-    return index_[(static_cast<size_t>(z) * dims_[1] + y) * dims_[0] + x];
+    // Below the origin is outside; above it truncation is floor (and costs no libm call). NaN fails both.
+    if (!(f.x() >= 0 && f.y() >= 0 && f.z() >= 0)) return -1;
+    if (!(f.x() < static_cast<float>(dims_[0]) && f.y() < static_cast<float>(dims_[1]) &&
+          f.z() < static_cast<float>(dims_[2])))
+      return -1;
+    const int x = static_cast<int>(f.x()), y = static_cast<int>(f.y()), z = static_cast<int>(f.z());
+    if (x >= dims_[0] || y >= dims_[1] || z >= dims_[2]) return -1;  // rounding at the top edge
+    const size_t k = slot(x, y, z);
+    if (narrow_) return index16_[k] == kNone16 ? -1 : static_cast<int32_t>(index16_[k]);
+    if (!lazy_) return index32_[k];
+    // On demand: 0 = not searched yet, else index + 1. Two threads searching one cell store the same value.
+    int32_t v = lazy_[k].load(std::memory_order_relaxed);
+    if (v == 0) {
+      size_t j = 0;
+      float d2 = 0;
+      if (!tree_->nearest(centre(x, y, z), j, d2)) return -1;
+      v = static_cast<int32_t>(j) + 1;
+      lazy_[k].store(v, std::memory_order_relaxed);
+    }
+    return v - 1;
   }
 
  private:
+  // Cells are stored in bricks of 4 x 4 x 4 (a query's neighbours on a surface mostly share its brick, so a
+  // pass over a cloud touches fewer cache lines), as 16-bit indices when there are fewer than 65,535 points.
+  static constexpr int kBrick = 4;
+  static constexpr uint16_t kNone16 = 0xffff;
+
+  size_t slot(int x, int y, int z) const {
+    const size_t brick = (static_cast<size_t>(z >> 2) * bricks_[1] + (y >> 2)) * bricks_[0] + (x >> 2);
+    return brick * 64 + static_cast<size_t>(((z & 3) << 4) | ((y & 3) << 2) | (x & 3));
+  }
+  Eigen::Vector3f centre(int x, int y, int z) const {
+    return origin_ + cell_ * Eigen::Vector3f(x + 0.5f, y + 0.5f, z + 0.5f);
+  }
+
   /// f(z0, z1) for contiguous slabs [z0, z1) of the grid's z range, one per core (at most 8).
   template <class F>
   void for_slabs(F&& f) const {
@@ -99,7 +142,13 @@ class NearestGrid {
   Eigen::Vector3f origin_ = Eigen::Vector3f::Zero();
   float cell_ = 1;
   int dims_[3] = {0, 0, 0};
-  std::vector<int32_t> index_;
+  int bricks_[3] = {0, 0, 0};
+  size_t n_cells_ = 0;
+  bool narrow_ = false;
+  std::vector<uint16_t> index16_;  // narrow: point index, kNone16 for none
+  std::vector<int32_t> index32_;   // wide: point index, -1 for none
+  const KdTree* tree_ = nullptr;                  // on demand only
+  std::unique_ptr<std::atomic<int32_t>[]> lazy_;  // on demand only: index + 1, 0 before the first search
 };
 
 }  // namespace hvs::match::detail

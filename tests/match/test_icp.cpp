@@ -1,11 +1,14 @@
 // Point-to-plane ICP on the real Stanford bunny scans (PCL test data): recovery of random rigid transforms of
-// bun0, and bun0 -> bun4 cross-checked against PCL's own point-to-plane ICP.
+// bun0, and bun0 -> bun4 cross-checked against PCL's own point-to-plane ICP; the closest-point lookup tables
+// (eager and on demand) and the stall rule.
 #include <gtest/gtest.h>
 
 #include <pcl/point_types.h>
 #include <pcl/registration/icp.h>
 
+#include <cmath>
 #include <random>
+#include <thread>
 
 #include "core/model_io.hpp"
 #include "match/icp.hpp"
@@ -117,6 +120,122 @@ TEST(Icp, LookupTableFindsNearlyTheNearestPoint) {
     EXPECT_FALSE(exact->with_lookup(0, k.margin).ok());
     EXPECT_FALSE(exact->with_lookup(k.cell, -1).ok());
   }
+}
+
+TEST(Icp, LookupTableFilledOnDemandAnswersLikeTheEagerOne) {
+  // The full bunny mesh at 4 mm cells is filled eagerly by a kD-tree search per cell: the on-demand table
+  // searches the same cells, so it gives the very same point, also with two threads asking at once.
+  auto full = load_model(std::string(HVS_SHARED_DATA) + "/stanford_bunny_ply/bun_zipper_full_opencv_cnn3dobj.ply");
+  ASSERT_TRUE(full.ok()) << full.message();
+  auto exact = IcpTarget::create(full->positions, full->normals);
+  ASSERT_TRUE(exact.ok()) << exact.message();
+  auto eager = exact->with_lookup(0.004, 0.01);
+  auto lazy = exact->with_lookup(0.004, 0.01, IcpTarget::Fill::OnDemand);
+  ASSERT_TRUE(eager.ok() && lazy.ok());
+  EXPECT_TRUE(lazy->has_lookup());
+  const auto& pts = full->positions;
+  std::mt19937 rng(11);
+  std::uniform_int_distribution<size_t> pick(0, pts.size() - 1);
+  std::uniform_real_distribution<float> u(-0.008f, 0.008f);
+  std::vector<Eigen::Vector3f> queries;
+  for (int n = 0; n < 20000; ++n) queries.push_back(pts[pick(rng)] + Eigen::Vector3f(u(rng), u(rng), u(rng)));
+  queries.push_back(Eigen::Vector3f(1, 1, 1));  // outside: nothing from either
+  queries.push_back(Eigen::Vector3f(std::nanf(""), 0, 0));
+  std::vector<long> from_lazy(queries.size(), -2);
+  std::vector<std::thread> threads;
+  for (int t = 0; t < 2; ++t)  // both threads walk all queries, from opposite ends: cells are searched by either
+    threads.emplace_back([&, t] {
+      for (size_t k = 0; k < queries.size(); ++k) {
+        const size_t q = t ? queries.size() - 1 - k : k;
+        size_t i;
+        float d2;
+        const long got = lazy->nearest(queries[q], i, d2) ? static_cast<long>(i) : -1;
+        if (t == 0) from_lazy[q] = got;
+      }
+    });
+  for (auto& th : threads) th.join();
+  int differ = 0, found = 0;
+  for (size_t q = 0; q < queries.size(); ++q) {
+    size_t i;
+    float d2;
+    const long want = eager->nearest(queries[q], i, d2) ? static_cast<long>(i) : -1;
+    differ += want != from_lazy[q];
+    found += want >= 0;
+  }
+  EXPECT_EQ(differ, 0);
+  EXPECT_EQ(found, 20000);
+  // The table's answers in ICP: the bunny's random transforms are recovered through it too.
+  const Model bun0 = load("bun0.pcd");
+  auto small = IcpTarget::create(bun0.positions, bun0.normals);
+  ASSERT_TRUE(small.ok());
+  auto small_lazy = small->with_lookup(0.002, 0.05, IcpTarget::Fill::OnDemand);
+  ASSERT_TRUE(small_lazy.ok());
+  expect_recovers_random_transforms(bun0.positions, *small_lazy, 44, false);
+}
+
+TEST(Icp, StallRuleStopsAnUpdateCycleThatNoLongerImprovesTheFit) {
+  // A can of radius 3 cm seen from one side (a noisy scan of its front half) against the can's 4 mm sample
+  // through a 2 mm lookup table: the turn about its axis is free, the table's closest points jump from cell
+  // to cell, and the updates stay above the epsilons while the fit no longer improves. Without the stall rule
+  // that runs to the cap; with it, it stops early.
+  std::mt19937 rng(5);
+  std::normal_distribution<float> noise(0, 0.0005f);
+  std::uniform_real_distribution<float> ua(-1.3f, 1.3f), uz(-0.05f, 0.05f);
+  std::vector<Eigen::Vector3f> tp, tn, src;
+  const float r = 0.03f;
+  for (int k = 0; k < 48; ++k)
+    for (int j = 0; j <= 25; ++j) {
+      const float a = 2 * static_cast<float>(M_PI) * k / 48;
+      tp.emplace_back(r * std::cos(a), r * std::sin(a), -0.05f + 0.004f * j);
+      tn.emplace_back(std::cos(a), std::sin(a), 0);
+    }
+  for (int n = 0; n < 1500; ++n) {
+    const float a = ua(rng), z = uz(rng);
+    src.emplace_back((r + noise(rng)) * std::cos(a), (r + noise(rng)) * std::sin(a), z + noise(rng));
+  }
+  auto exact = IcpTarget::create(tp, tn);
+  ASSERT_TRUE(exact.ok()) << exact.message();
+  auto target = exact->with_lookup(0.002, 0.01);
+  ASSERT_TRUE(target.ok()) << target.message();
+  IcpParams p;
+  p.max_correspondence_m = 0.01;
+  p.max_iterations = 60;
+  const Pose start{Eigen::AngleAxisd(0.05, Eigen::Vector3d::UnitZ()).toRotationMatrix(), {0.002, 0.001, 0.001}};
+  p.rotation_epsilon_rad = 1e-4, p.translation_epsilon_m = 1e-5;  // recognize's refinement
+  auto free_run = icp_point_to_plane(src, *target, start, p);
+  ASSERT_TRUE(free_run.ok()) << free_run.message();
+  EXPECT_FALSE(free_run->converged);
+  EXPECT_FALSE(free_run->stalled);
+  EXPECT_EQ(free_run->iterations, 60);
+  p.stall_iterations = 5;
+  auto stalled = icp_point_to_plane(src, *target, start, p);
+  ASSERT_TRUE(stalled.ok()) << stalled.message();
+  EXPECT_TRUE(stalled->stalled);
+  EXPECT_FALSE(stalled->converged);
+  EXPECT_LT(stalled->iterations, 30);
+  EXPECT_GT(stalled->fitness, 0.9);  // still on the can
+  // On the bunny, which converges, the rule changes nothing.
+  const Model bun0 = load("bun0.pcd");
+  auto bunny = IcpTarget::create(bun0.positions, bun0.normals);
+  ASSERT_TRUE(bunny.ok());
+  IcpParams q;
+  q.max_correspondence_m = 0.05;
+  const Pose moved{Eigen::AngleAxisd(0.2, Eigen::Vector3d(1, 2, 3).normalized()).toRotationMatrix(), {0.02, -0.01, 0.01}};
+  const auto source = transformed(bun0.positions, moved.inverse());
+  auto plain = icp_point_to_plane(source, *bunny, Pose{}, q);
+  q.stall_iterations = 5;
+  auto with_rule = icp_point_to_plane(source, *bunny, Pose{}, q);
+  ASSERT_TRUE(plain.ok() && with_rule.ok());
+  EXPECT_TRUE(with_rule->converged);
+  EXPECT_FALSE(with_rule->stalled);
+  EXPECT_EQ(with_rule->iterations, plain->iterations);
+  EXPECT_LT((with_rule->T_target_source.t - moved.t).norm(), 0.001);
+  // Bad values are named.
+  IcpParams bad;
+  bad.stall_iterations = -1;
+  EXPECT_NE(bad.validate().message().find("stall_iterations"), std::string::npos);
+  bad.stall_iterations = 3, bad.stall_fraction = 1.5;
+  EXPECT_NE(bad.validate().message().find("stall_fraction"), std::string::npos);
 }
 
 TEST(Icp, RecoversRandomTransformsOfTheBunnyThroughTheLookupTable) {
