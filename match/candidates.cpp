@@ -56,7 +56,10 @@ double coverage(const CandidateModel& m, const detail::KdTree& seg_tree, const P
   const auto& mn = m.target.normals();
   size_t facing = 0, covered = 0;
   const float max_d2 = static_cast<float>(max_d * max_d);
+  const Eigen::Vector3d eye = T_cam_model.inverse().t;  // the camera in the model frame
   for (size_t i = 0; i < mp.size(); ++i) {
+    // First in the model frame: a normal that does not point towards the camera cannot pass the test below.
+    if (mn[i].cast<double>().dot(mp[i].cast<double>() - eye) >= 1e-9) continue;
     const Eigen::Vector3d x = T_cam_model * mp[i].cast<double>();
     if ((T_cam_model.R * mn[i].cast<double>()).dot(x) >= 0) continue;  // faces away from the camera at 0
     ++facing;
@@ -180,8 +183,9 @@ std::vector<Pose> start_poses(const std::vector<Eigen::Vector3f>& seg, const Can
   auto place = [&](const Eigen::Matrix3d& R) {
     Eigen::Vector3d vis = Eigen::Vector3d::Zero();
     int n = 0;
+    const Eigen::Vector3d view_model = R.transpose() * view;  // (R n) . view = n . (R^T view)
     for (size_t i = 0; i < mp.size(); ++i)
-      if ((R * mn[i].cast<double>()).dot(view) < 0) vis += mp[i].cast<double>(), ++n;
+      if (mn[i].cast<double>().dot(view_model) < 0) vis += mp[i].cast<double>(), ++n;
     const Eigen::Vector3d anchor = n ? Eigen::Vector3d(vis / n) : m.centre_of_mass;
     return Eigen::Vector3d(c - R * anchor);
   };
