@@ -135,10 +135,12 @@ Part make_cover() {
     smooth.push_back(i > 0 && i < steps);
   }
   p.meshes.push_back(extrude_xz(cm(profile), -3.0 * kCm, 3.0 * kCm, smooth));
-  p.sites = {{Eigen::Vector3d(5.6 * kCm, 0, 0.2 * kCm), {1, 0, -0.3}, "cutting_edge"},
-             {Eigen::Vector3d(0, 0, ro * kCm), {0, 0, 1}, "arch_top"},
-             {Eigen::Vector3d(ro * std::cos(a1) * kCm, 3.0 * kCm, ro * std::sin(a1) * kCm), {-1, 1, 0.3},
-              "rear_corner"}};
+  // One site, inside the silhouette. The cover rests on its cutting edge and the rear end of its arch (the demo
+  // scene), so sites there lie on the outline where it meets the table, and the NCC window of an outline site
+  // compares the table with the rendered tile's black background (the former cutting_edge and rear_corner sites:
+  // -0.94 and -0.98 at the true pose). The smooth arch has no other spot whose shading does not depend on the
+  // light (a site on it at 140 degrees scored -0.73: the verifier's headlight against the scene's lamp).
+  p.sites = {{Eigen::Vector3d(0, 0, ro * kCm), {0, 0, 1}, "arch_top"}};
   return p;
 }
 

@@ -22,14 +22,22 @@ namespace {
 struct Placed {
   int obj_id;
   const char* file;        // in ASSETS_DIR
-  Eigen::Vector3d centre;  // world [m]; z = half height, so the object stands on the table
+  Eigen::Vector3d centre;  // world [m]; z = height of the model origin, so the object rests on the table
   double yaw_deg;          // about world Z
+  double pitch_deg = 0;    // about the model's y axis first
 };
+
+// The cover (tools/make_assets.cpp: profile in (x, z) [cm] about the arch centre: the cutting edge at (5.6, 0.2),
+// the inner arc's rear end at 4.25 (cos 165 deg, sin 165 deg); model origin at the bounding-box centre, (0.578,
+// 2.4) there) rests on its cutting edge and the rear end of its arch: tipped back by atan(0.90 / 9.705) = 5.30
+// degrees about y, its origin 1.7269 cm above the table. Standing on the cutting edge alone, it would float.
+constexpr double kCoverPitchDeg = -5.2982;
+constexpr double kCoverHeight = 0.017269;
 
 const Placed kObjects[] = {
     {1, "tape_dispenser_base.glb", {-0.100, 0.020, 0.0225}, 10.0},
     {2, "tape_dispenser_roller.glb", {0.020, 0.075, 0.040}, -20.0},
-    {3, "tape_dispenser_cover.glb", {0.115, -0.010, 0.022}, 30.0},
+    {3, "tape_dispenser_cover.glb", {0.115, -0.010, kCoverHeight}, 30.0, kCoverPitchDeg},
     {4, "label_box.glb", {0.000, -0.090, 0.020}, 5.0},
 };
 
@@ -41,6 +49,7 @@ struct Decoy {
   Eigen::Vector3d centre;  // world [m]
   double yaw_deg;          // about world Z
   double prior;            // the "detector" score in the CSV
+  double pitch_deg = 0;    // about the model's y axis first
 };
 
 const Decoy kDecoys[] = {
@@ -49,8 +58,9 @@ const Decoy kDecoys[] = {
      {-0.100, 0.020, 0.0225}, 12.0, 0.90},
     {2, "roller floating 6 cm above its place", {0.020, 0.075, 0.100}, -20.0, 0.70},
     {2, "a second roller where there is none", {-0.180, -0.120, 0.040}, 60.0, 0.66},
-    {3, "cover turned by 90 degrees", {0.115, -0.010, 0.022}, 120.0, 0.77},
-    {3, "cover again, turned by 4 degrees (a duplicate detection)", {0.115, -0.010, 0.022}, 34.0, 0.80},
+    {3, "cover turned by 90 degrees", {0.115, -0.010, kCoverHeight}, 120.0, 0.77, kCoverPitchDeg},
+    {3, "cover again, turned by 4 degrees (a duplicate detection)", {0.115, -0.010, kCoverHeight}, 34.0, 0.80,
+     kCoverPitchDeg},
     {4, "label box turned by 180 degrees", {0.000, -0.090, 0.020}, 185.0, 0.93},
 };
 const double kTruePrior[] = {0.92, 0.88, 0.85, 0.95};
@@ -117,9 +127,10 @@ int main(int argc, char** argv) {
   csv << "scene_id,im_id,obj_id,score,R,t,time\n";
   gt << "{\"1\": [";
   bool first = true;
-  auto pose_of = [&](const Eigen::Vector3d& centre, double yaw_deg, double* R, double* t) {
+  auto pose_of = [&](const Eigen::Vector3d& centre, double yaw_deg, double pitch_deg, double* R, double* t) {
     Eigen::Isometry3d T_world_model = Eigen::Isometry3d::Identity();
-    T_world_model.linear() = Eigen::AngleAxisd(yaw_deg * M_PI / 180.0, Eigen::Vector3d::UnitZ()).toRotationMatrix();
+    T_world_model.linear() = Eigen::AngleAxisd(yaw_deg * M_PI / 180.0, Eigen::Vector3d::UnitZ()).toRotationMatrix() *
+                             Eigen::AngleAxisd(pitch_deg * M_PI / 180.0, Eigen::Vector3d::UnitY()).toRotationMatrix();
     T_world_model.translation() = centre;
     const Eigen::Isometry3d T = T_cam_world * T_world_model;
     for (int r = 0; r < 3; ++r) {
@@ -138,7 +149,7 @@ int main(int argc, char** argv) {
     fs::create_symlink(fs::path("..") / ".." / o.file, l);
 
     double R[9], t[3];
-    pose_of(o.centre, o.yaw_deg, R, t);
+    pose_of(o.centre, o.yaw_deg, o.pitch_deg, R, t);
     std::snprintf(prior, sizeof prior, "%.2f", kTruePrior[o.obj_id - 1]);
     csv << "1,1," << o.obj_id << "," << prior << "," << numbers(R, 9, 1, " ") << "," << numbers(t, 3, 1000, " ")
         << ",-1\n";
@@ -146,7 +157,7 @@ int main(int argc, char** argv) {
     for (const Decoy& d : kDecoys) {
       if (d.obj_id != o.obj_id) continue;
       double Rd[9], td[3];
-      pose_of(d.centre, d.yaw_deg, Rd, td);
+      pose_of(d.centre, d.yaw_deg, d.pitch_deg, Rd, td);
       std::snprintf(prior, sizeof prior, "%.2f", d.prior);
       csv << "1,1," << d.obj_id << "," << prior << "," << numbers(Rd, 9, 1, " ") << "," << numbers(td, 3, 1000, " ")
           << ",-1\n";

@@ -137,11 +137,9 @@ TEST(CliRecognize, DemoWithBeforeFrameOnTheCpu) {
   EXPECT_THAT(r.output, HasSubstr("scene 1 image 1: change_detection, 4 segment(s)"));
   const Match m = match_ground_truth(dir / "r.csv");
   std::printf("%s", m.detail.c_str());
-  // What it achieves today (see README.md, "hvs recognize"): the base, the roller and the label box are found,
-  // nothing else; the cover's candidates are turned by 180 degrees or some degrees off, and fail its sites.
-  EXPECT_TRUE(m.matched.count(1)) << m.detail;
-  EXPECT_TRUE(m.matched.count(2)) << m.detail;
-  EXPECT_TRUE(m.matched.count(4)) << m.detail;
+  // All four parts (see README.md, "hvs recognize"), nothing else. The cover comes out 6-7 degrees off about its
+  // arch's axis (an extruded arc slides onto itself under that turn), within the 10 degrees asked here.
+  for (int obj : {1, 2, 3, 4}) EXPECT_TRUE(m.matched.count(obj)) << "obj " << obj << "\n" << m.detail;
   EXPECT_EQ(static_cast<size_t>(m.rows), m.matched.size()) << "no object that is not there\n" << m.detail;
   const json rep = read_json(dir / "r.json");
   expect_report_structure(rep, "change_detection");
@@ -183,10 +181,8 @@ TEST(CliRecognize, DemoWithoutBeforeFrameUsesTheSupportPlane) {
   ASSERT_EQ(r.code, 0) << r.output;
   const Match m = match_ground_truth(dir / "r.csv");
   std::printf("%s", m.detail.c_str());
-  // Today: as with the before frame, the base, the roller and the label box.
-  EXPECT_TRUE(m.matched.count(1)) << m.detail;
-  EXPECT_TRUE(m.matched.count(2)) << m.detail;
-  EXPECT_TRUE(m.matched.count(4)) << m.detail;
+  // As with the before frame: all four parts.
+  for (int obj : {1, 2, 3, 4}) EXPECT_TRUE(m.matched.count(obj)) << "obj " << obj << "\n" << m.detail;
   EXPECT_EQ(static_cast<size_t>(m.rows), m.matched.size()) << "no object that is not there\n" << m.detail;
   const json rep = read_json(dir / "r.json");
   expect_report_structure(rep, "plane");
