@@ -169,6 +169,7 @@ json params_report(const RecognizeParams& p) {
             {"fine_max_correspondence_m", c.fine_max_correspondence_m},
             {"fine_max_iterations", c.fine_max_iterations},
             {"fine_stall_iterations", c.fine_stall_iterations},
+            {"coverage_occlusion_cells", c.coverage_occlusion_cells},
             {"segment_voxel_m", c.segment_voxel_m},
             {"coarse_segment_voxel_m", c.coarse_segment_voxel_m},
             {"fine_rotation_epsilon_rad", c.fine_rotation_epsilon_rad},

@@ -50,22 +50,57 @@ bool better(const Candidate& a, const Candidate& b) {
   return a.fitness != b.fitness ? a.fitness > b.fitness : a.inlier_rmse < b.inlier_rmse;
 }
 
-// Fraction of the model's camera-facing sample points with a segment point within `max_d`.
-double coverage(const CandidateModel& m, const detail::KdTree& seg_tree, const Pose& T_cam_model, double max_d) {
+// The points of `front` (camera frame, z > 0) not hidden behind a nearer one: a z-buffer over cells of
+// `cells` x `spacing` at the points' median depth (in x/z, y/z), a point more than 2 x spacing behind its
+// cell's nearest is hidden.
+std::vector<char> unhidden(const std::vector<Eigen::Vector3d>& front, double cells, double spacing) {
+  std::vector<char> keep(front.size(), 1);
+  if (cells <= 0 || front.size() < 2) return keep;
+  std::vector<double> zs;
+  for (const auto& x : front) zs.push_back(x.z());
+  std::nth_element(zs.begin(), zs.begin() + static_cast<std::ptrdiff_t>(zs.size() / 2), zs.end());
+  const double cell = cells * spacing / std::max(zs[zs.size() / 2], 1e-3);  // in x/z, y/z
+  double u0 = 1e300, v0 = 1e300, u1 = -1e300, v1 = -1e300;
+  for (const auto& x : front) {
+    u0 = std::min(u0, x.x() / x.z()), u1 = std::max(u1, x.x() / x.z());
+    v0 = std::min(v0, x.y() / x.z()), v1 = std::max(v1, x.y() / x.z());
+  }
+  const int nu = static_cast<int>((u1 - u0) / cell) + 1, nv = static_cast<int>((v1 - v0) / cell) + 1;
+  if (static_cast<double>(nu) * nv > 4e6) return keep;  // a model seen from far too close: skip the test
+  auto at = [&](const Eigen::Vector3d& x) {
+    const int u = std::min(nu - 1, static_cast<int>((x.x() / x.z() - u0) / cell));
+    const int v = std::min(nv - 1, static_cast<int>((x.y() / x.z() - v0) / cell));
+    return static_cast<size_t>(v) * static_cast<size_t>(nu) + static_cast<size_t>(u);
+  };
+  std::vector<double> nearest(static_cast<size_t>(nu) * static_cast<size_t>(nv), 1e300);
+  for (const auto& x : front) nearest[at(x)] = std::min(nearest[at(x)], x.z());
+  for (size_t k = 0; k < front.size(); ++k) keep[k] = front[k].z() <= nearest[at(front[k])] + 2 * spacing;
+  return keep;
+}
+
+// Fraction of the model's camera-facing, unhidden sample points with a segment point within `max_d`.
+double coverage(const CandidateModel& m, const detail::KdTree& seg_tree, const Pose& T_cam_model, double max_d,
+                double occlusion_cells) {
   const auto& mp = m.target.points();
   const auto& mn = m.target.normals();
-  size_t facing = 0, covered = 0;
-  const float max_d2 = static_cast<float>(max_d * max_d);
   const Eigen::Vector3d eye = T_cam_model.inverse().t;  // the camera in the model frame
+  std::vector<Eigen::Vector3d> front;
   for (size_t i = 0; i < mp.size(); ++i) {
     // First in the model frame: a normal that does not point towards the camera cannot pass the test below.
     if (mn[i].cast<double>().dot(mp[i].cast<double>() - eye) >= 1e-9) continue;
     const Eigen::Vector3d x = T_cam_model * mp[i].cast<double>();
     if ((T_cam_model.R * mn[i].cast<double>()).dot(x) >= 0) continue;  // faces away from the camera at 0
+    if (x.z() > 0) front.push_back(x);
+  }
+  const std::vector<char> seen = unhidden(front, occlusion_cells, m.spacing_m);
+  size_t facing = 0, covered = 0;
+  const float max_d2 = static_cast<float>(max_d * max_d);
+  for (size_t k = 0; k < front.size(); ++k) {
+    if (!seen[k]) continue;
     ++facing;
     size_t j;
     float d2;
-    covered += seg_tree.nearest(x.cast<float>(), j, d2) && d2 <= max_d2;
+    covered += seg_tree.nearest(front[k].cast<float>(), j, d2) && d2 <= max_d2;
   }
   return facing ? static_cast<double>(covered) / static_cast<double>(facing) : 0.0;
 }
@@ -100,6 +135,7 @@ Result<CandidateModel> CandidateModel::create(const Model& model, const Candidat
   CandidateModel m;
   m.model_id = model.id;
   m.diameter = model.diameter;
+  m.spacing_m = p.voxel_m;
   // Vertices plus, on triangles longer than a voxel, a barycentric grid (normals interpolated): a CAD box of
   // 12 triangles becomes a dense surface sample too. Then one point per voxel.
   std::vector<Eigen::Vector3f> all = model.positions, all_n = model.normals;
@@ -168,6 +204,9 @@ Status CandidateParams::validate() const {
                          {"candidates: duplicate_translation_m", duplicate_translation_m},
                          {"candidates: duplicate_rotation_rad", duplicate_rotation_rad}})
     if (Status s = detail::require_positive(what, v); !s) return s;
+  if (!(coverage_occlusion_cells >= 0) || !std::isfinite(coverage_occlusion_cells))
+    return Error{"candidates: coverage_occlusion_cells must be >= 0 (got " + std::to_string(coverage_occlusion_cells) +
+                 ")"};
   return Status::Ok();
 }
 
@@ -227,7 +266,8 @@ Result<Candidate> refine_candidate(const std::vector<Eigen::Vector3f>& segment_p
   auto r = icp_point_to_plane(seg, m.target, T_cam_model.inverse(), icp_params(p, true), Eigen::Vector3d::Zero());
   if (!r) return r.error();
   Candidate c = to_candidate(m, *r, r->iterations, -1);
-  c.model_coverage = coverage(m, detail::KdTree(seg), c.T_cam_model, p.fine_max_correspondence_m);
+  c.model_coverage =
+      coverage(m, detail::KdTree(seg), c.T_cam_model, p.fine_max_correspondence_m, p.coverage_occlusion_cells);
   return c;
 }
 
@@ -273,7 +313,8 @@ Result<std::vector<Candidate>> icp_candidates(const std::vector<Eigen::Vector3f>
   }
   if (unique.size() > static_cast<size_t>(p.top_k)) unique.resize(p.top_k);
   const detail::KdTree seg_tree(seg);
-  for (auto& c : unique) c.model_coverage = coverage(m, seg_tree, c.T_cam_model, p.fine_max_correspondence_m);
+  for (auto& c : unique)
+    c.model_coverage = coverage(m, seg_tree, c.T_cam_model, p.fine_max_correspondence_m, p.coverage_occlusion_cells);
   return unique;
 }
 

@@ -33,6 +33,7 @@ struct CandidateModelParams {
 struct CandidateModel {
   int model_id = 0;
   double diameter = 0;                        ///< [m]
+  double spacing_m = 0;                       ///< the sample's voxel (CandidateModelParams::voxel_m) [m]
   IcpTarget target;                           ///< sampled model points + normals (model frame)
   Eigen::Vector3d centre_of_mass = Eigen::Vector3d::Zero();
   std::vector<RestingOrientation> resting;    ///< largest faces first
@@ -60,6 +61,10 @@ struct CandidateParams {
   bool reject_backfacing = true;              ///< pair only with model points facing the camera
   double duplicate_translation_m = 0.005;     ///< refined poses closer than this ...
   double duplicate_rotation_rad = 0.0873;     ///< ... and this (5 deg) count once
+  /// The model coverage leaves out model points that face the camera but are hidden behind nearer ones (the
+  /// inside of a mug): a z-buffer of the facing points over cells of this many sample spacings (at their median
+  /// depth), a point more than two spacings behind its cell's nearest hidden. 0: every facing point counts.
+  double coverage_occlusion_cells = 2;
 
   Status validate() const;
 };
@@ -71,9 +76,10 @@ struct Candidate {
   Pose T_cam_model;          ///< model -> camera
   double fitness = 0;        ///< fraction of segment points with a model point within fine_max_correspondence_m
   double inlier_rmse = 0;    ///< over those points [m]
-  double model_coverage = 0; ///< fraction of the model sample points facing the camera (normal test only, no
-                             ///< occlusion) with a segment point within fine_max_correspondence_m: low when a
-                             ///< small segment fits on a large model
+  double model_coverage = 0; ///< fraction of the model sample points facing the camera and not hidden behind
+                             ///< its own nearer points (CandidateParams::coverage_occlusion_cells; other objects
+                             ///< are not considered) with a segment point within fine_max_correspondence_m: low
+                             ///< when a small segment fits on a large model
   int iterations = 0;        ///< ICP iterations, coarse + refinement
   bool converged = false;    ///< the refinement met the ICP epsilons
   int start = -1;            ///< index into the start poses; -1 for other generators

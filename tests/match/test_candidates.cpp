@@ -115,6 +115,41 @@ TEST(Candidates, StartsStandOnThePlaneAndIcpFindsTheBox) {
   EXPECT_GT(c->front().model_coverage, 0.9);
 }
 
+TEST(Candidates, CoverageLeavesOutModelPointsHiddenBehindNearerOnes) {
+  // Two 6 x 6 cm plates 3 cm apart, both facing the camera (normal +z, the camera on +z): the back one faces
+  // it but is hidden behind the front one, as the inside of a mug is behind its near wall. The segment is what
+  // a camera sees, the front plate; the coverage of the true pose counts the back plate only without the
+  // z-buffer.
+  Model m;
+  m.id = 9;
+  m.name = "plates";
+  for (float z : {0.0f, -0.03f}) {
+    const uint32_t first = static_cast<uint32_t>(m.positions.size());
+    for (auto [x, y] : {std::pair{-0.03f, -0.03f}, {0.03f, -0.03f}, {0.03f, 0.03f}, {-0.03f, 0.03f}})
+      m.positions.emplace_back(x, y, z), m.normals.emplace_back(0, 0, 1), m.colors.push_back({90, 90, 90, 255});
+    for (uint32_t k : {0u, 1u, 2u, 0u, 2u, 3u}) m.indices.push_back(first + k);
+  }
+  ASSERT_TRUE(finalize_model(m, m.name).ok());
+  auto model = CandidateModel::create(m, {.voxel_m = 0.004});
+  ASSERT_TRUE(model.ok()) << model.message();
+  // Model +z towards the camera: x stays, y and z flip; the front plate 0.5 m away.
+  const Pose T{Eigen::Vector3d(1, -1, -1).asDiagonal().toDenseMatrix(), {0, 0, 0.5}};
+  std::vector<Eigen::Vector3f> seg;
+  for (int i = 0; i <= 30; ++i)
+    for (int j = 0; j <= 30; ++j) seg.emplace_back(-0.03f + 0.002f * i, -0.03f + 0.002f * j, 0.5f);
+  CandidateParams p;
+  auto with = refine_candidate(seg, *model, T, p);
+  ASSERT_TRUE(with.ok()) << with.message();
+  p.coverage_occlusion_cells = 0;
+  auto without = refine_candidate(seg, *model, T, p);
+  ASSERT_TRUE(without.ok()) << without.message();
+  EXPECT_GT(with->model_coverage, 0.95);
+  EXPECT_NEAR(without->model_coverage, 0.5, 0.05);
+  EXPECT_NEAR(with->fitness, 1.0, 1e-9);
+  p.coverage_occlusion_cells = -1;
+  EXPECT_NE(p.validate().message().find("coverage_occlusion_cells"), std::string::npos);
+}
+
 TEST(Candidates, BadInput) {
   const Model box = test::make_box(3, 0.06, 0.04, 0.025);
   auto model = CandidateModel::create(box);
