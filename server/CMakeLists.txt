@@ -1,6 +1,6 @@
 # server/: the network service (`hvs serve`), its clients (`hvs client`) and what they share.
-# hvs_convert: the one translation unit between protobuf and core types (also fuzzed: fuzz/fuzz_convert.cpp).
-add_library(hvs_convert STATIC convert.cpp)
+# hvs_convert: the only code between protobuf and core types, one file each way (also fuzzed: fuzz/fuzz_convert.cpp).
+add_library(hvs_convert STATIC convert.cpp convert_out.cpp)
 target_include_directories(hvs_convert PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(hvs_convert PUBLIC hvs::core hvs::proto_messages PRIVATE hvs::warnings opencv_core opencv_imgcodecs)
 add_library(hvs::convert ALIAS hvs_convert)
