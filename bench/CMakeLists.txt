@@ -31,6 +31,6 @@ target_link_libraries(bench_icp PRIVATE hvs::match hvs::core hvs::warnings bench
   pcl_search pcl_registration)
 
 # server/: load generator for `hvs serve` (gRPC), with the batch CLI timed on the same work.
-add_executable(bench_serve bench_serve.cpp)
+add_executable(bench_serve bench_serve.cpp serve_process.cpp)
 target_include_directories(bench_serve PRIVATE ${PROJECT_SOURCE_DIR})
 target_link_libraries(bench_serve PRIVATE hvs::server hvs::warnings)
