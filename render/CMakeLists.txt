@@ -13,6 +13,7 @@ add_library(hvs_render
   gpu_renderer_state.cpp
   gpu_scorer.cpp
   gpu_compose.cpp
+  gpu_compute.cpp
   scene_cells.cpp
 )
 add_library(hvs::render ALIAS hvs_render)

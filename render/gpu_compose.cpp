@@ -4,6 +4,7 @@
 #include <cstring>
 #include <string>
 
+#include "render/gpu_compute.hpp"
 #include "shaders/compose.comp.spv.h"
 
 namespace hvs::gpu {
@@ -61,79 +62,19 @@ struct ComposePass::Impl {
 
   Status init() {
     VkDevice dev = ctx.device();
-    VkDescriptorSetLayoutBinding b[kBindings]{};
-    for (uint32_t i = 0; i < kBindings; ++i) {
-      b[i].binding = i;
-      b[i].descriptorType = i < 2 ? VK_DESCRIPTOR_TYPE_STORAGE_IMAGE : VK_DESCRIPTOR_TYPE_STORAGE_BUFFER;
-      b[i].descriptorCount = 1;
-      b[i].stageFlags = VK_SHADER_STAGE_COMPUTE_BIT;
-    }
-    VkDescriptorSetLayoutCreateInfo lci{VK_STRUCTURE_TYPE_DESCRIPTOR_SET_LAYOUT_CREATE_INFO};
-    lci.bindingCount = kBindings;
-    lci.pBindings = b;
-    VkDescriptorSetLayout sl;
-    if (VkResult r = vkCreateDescriptorSetLayout(dev, &lci, nullptr, &sl); r != VK_SUCCESS)
-      return vk::vk_error("vkCreateDescriptorSetLayout (compose)", r);
-    set_layout = vk::DescriptorSetLayout(dev, sl);
-    VkPushConstantRange range{VK_SHADER_STAGE_COMPUTE_BIT, 0, sizeof(ComposePush)};
-    VkPipelineLayoutCreateInfo pci{VK_STRUCTURE_TYPE_PIPELINE_LAYOUT_CREATE_INFO};
-    pci.setLayoutCount = 1;
-    pci.pSetLayouts = &sl;
-    pci.pushConstantRangeCount = 1;
-    pci.pPushConstantRanges = &range;
-    VkPipelineLayout pl;
-    if (VkResult r = vkCreatePipelineLayout(dev, &pci, nullptr, &pl); r != VK_SUCCESS)
-      return vk::vk_error("vkCreatePipelineLayout (compose)", r);
-    layout = vk::PipelineLayout(dev, pl);
-    auto module = make_shader(dev, hvs_compose_comp, sizeof(hvs_compose_comp));
-    if (!module) return module.error();
-    VkComputePipelineCreateInfo ci{VK_STRUCTURE_TYPE_COMPUTE_PIPELINE_CREATE_INFO};
-    ci.stage = {VK_STRUCTURE_TYPE_PIPELINE_SHADER_STAGE_CREATE_INFO, nullptr, 0, VK_SHADER_STAGE_COMPUTE_BIT,
-                module->get(), "main", nullptr};
-    ci.layout = pl;
-    VkPipeline p;
-    if (VkResult r = vkCreateComputePipelines(dev, VK_NULL_HANDLE, 1, &ci, nullptr, &p); r != VK_SUCCESS)
-      return vk::vk_error("vkCreateComputePipelines (compose)", r);
-    pipe = vk::Pipeline(dev, p);
-    VkDescriptorPoolSize sizes[2] = {{VK_DESCRIPTOR_TYPE_STORAGE_IMAGE, 2}, {VK_DESCRIPTOR_TYPE_STORAGE_BUFFER, 6}};
-    VkDescriptorPoolCreateInfo dpi{VK_STRUCTURE_TYPE_DESCRIPTOR_POOL_CREATE_INFO};
-    dpi.maxSets = 1;
-    dpi.poolSizeCount = 2;
-    dpi.pPoolSizes = sizes;
-    VkDescriptorPool dp;
-    if (VkResult r = vkCreateDescriptorPool(dev, &dpi, nullptr, &dp); r != VK_SUCCESS)
-      return vk::vk_error("vkCreateDescriptorPool (compose)", r);
-    pool = vk::DescriptorPool(dev, dp);
-    VkDescriptorSetAllocateInfo dai{VK_STRUCTURE_TYPE_DESCRIPTOR_SET_ALLOCATE_INFO};
-    dai.descriptorPool = dp;
-    dai.descriptorSetCount = 1;
-    dai.pSetLayouts = &sl;
-    if (VkResult r = vkAllocateDescriptorSets(dev, &dai, &set); r != VK_SUCCESS)
-      return vk::vk_error("vkAllocateDescriptorSets (compose)", r);
+    auto cb = make_compute_bindings(dev, 2, kBindings - 2, sizeof(ComposePush), "compose");
+    if (!cb) return cb.error();
+    set_layout = std::move(cb->set_layout), layout = std::move(cb->layout), pool = std::move(cb->pool);
+    set = cb->set;
+    auto p = make_compute_pipeline(dev, layout, hvs_compose_comp, sizeof(hvs_compose_comp), "compose");
+    if (!p) return p.error();
+    pipe = std::move(p).value();
     return {};
   }
 
   void write_set(const RendererState& st, const vk::BufferAlloc& obs_depth, const vk::BufferAlloc& obs_hsv) {
-    VkDescriptorImageInfo images[2] = {{VK_NULL_HANDLE, st.att_depth.view, VK_IMAGE_LAYOUT_GENERAL},
-                                       {VK_NULL_HANDLE, st.att_hsv.view, VK_IMAGE_LAYOUT_GENERAL}};
-    const vk::BufferAlloc* bufs[6] = {&obs_depth, &obs_hsv, &tiles, &bins, &records, &control};
-    VkDescriptorBufferInfo infos[6];
-    VkWriteDescriptorSet w[kBindings]{};
-    for (uint32_t i = 0; i < kBindings; ++i) {
-      w[i].sType = VK_STRUCTURE_TYPE_WRITE_DESCRIPTOR_SET;
-      w[i].dstSet = set;
-      w[i].dstBinding = i;
-      w[i].descriptorCount = 1;
-      if (i < 2) {
-        w[i].descriptorType = VK_DESCRIPTOR_TYPE_STORAGE_IMAGE;
-        w[i].pImageInfo = &images[i];
-      } else {
-        infos[i - 2] = {bufs[i - 2]->buffer, 0, VK_WHOLE_SIZE};
-        w[i].descriptorType = VK_DESCRIPTOR_TYPE_STORAGE_BUFFER;
-        w[i].pBufferInfo = &infos[i - 2];
-      }
-    }
-    vkUpdateDescriptorSets(ctx.device(), kBindings, w, 0, nullptr);
+    write_compute_set(ctx.device(), set, {st.att_depth.view, st.att_hsv.view},
+                      {obs_depth.buffer, obs_hsv.buffer, tiles.buffer, bins.buffer, records.buffer, control.buffer});
   }
 
   void reset_control() {

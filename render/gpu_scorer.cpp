@@ -5,6 +5,7 @@
 #include <cstring>
 
 #include "render/gpu_compose.hpp"
+#include "render/gpu_compute.hpp"
 #include "render/gpu_renderer_impl.hpp"
 #include "shaders/evidence.comp.spv.h"
 #include "shaders/sites.comp.spv.h"
@@ -34,20 +35,6 @@ constexpr int kCountersPerTile = 10;
 constexpr int kWordsPerSite = 8;
 constexpr int kBindings = 8;
 
-Result<vk::Pipeline> make_compute(VkDevice dev, VkPipelineLayout layout, const uint32_t* code, size_t bytes) {
-  auto module = gpu::make_shader(dev, code, bytes);
-  if (!module) return module.error();
-  VkShaderModule m = *module;
-  VkComputePipelineCreateInfo ci{VK_STRUCTURE_TYPE_COMPUTE_PIPELINE_CREATE_INFO};
-  ci.stage = {VK_STRUCTURE_TYPE_PIPELINE_SHADER_STAGE_CREATE_INFO, nullptr, 0, VK_SHADER_STAGE_COMPUTE_BIT, m, "main",
-              nullptr};
-  ci.layout = layout;
-  VkPipeline p;
-  if (VkResult r = vkCreateComputePipelines(dev, VK_NULL_HANDLE, 1, &ci, nullptr, &p); r != VK_SUCCESS)
-    return vk::vk_error("vkCreateComputePipelines", r);
-  return vk::Pipeline(dev, p);
-}
-
 SiteVisibility visibility_from(uint32_t code) {
   switch (code) {
     case 0: return SiteVisibility::Visible;
@@ -75,51 +62,16 @@ struct GpuScorer::Impl {
 
   Status init() {
     VkDevice dev = ctx.device();
-    VkDescriptorSetLayoutBinding b[kBindings]{};
-    for (uint32_t i = 0; i < kBindings; ++i) {
-      b[i].binding = i;
-      b[i].descriptorType = i < 2 ? VK_DESCRIPTOR_TYPE_STORAGE_IMAGE : VK_DESCRIPTOR_TYPE_STORAGE_BUFFER;
-      b[i].descriptorCount = 1;
-      b[i].stageFlags = VK_SHADER_STAGE_COMPUTE_BIT;
-    }
-    VkDescriptorSetLayoutCreateInfo lci{VK_STRUCTURE_TYPE_DESCRIPTOR_SET_LAYOUT_CREATE_INFO};
-    lci.bindingCount = kBindings;
-    lci.pBindings = b;
-    VkDescriptorSetLayout sl;
-    if (VkResult r = vkCreateDescriptorSetLayout(dev, &lci, nullptr, &sl); r != VK_SUCCESS)
-      return vk::vk_error("vkCreateDescriptorSetLayout (scoring)", r);
-    set_layout = vk::DescriptorSetLayout(dev, sl);
-    VkPushConstantRange push{VK_SHADER_STAGE_COMPUTE_BIT, 0, sizeof(ScorePush)};
-    VkPipelineLayoutCreateInfo pci{VK_STRUCTURE_TYPE_PIPELINE_LAYOUT_CREATE_INFO};
-    pci.setLayoutCount = 1;
-    pci.pSetLayouts = &sl;
-    pci.pushConstantRangeCount = 1;
-    pci.pPushConstantRanges = &push;
-    VkPipelineLayout pl;
-    if (VkResult r = vkCreatePipelineLayout(dev, &pci, nullptr, &pl); r != VK_SUCCESS)
-      return vk::vk_error("vkCreatePipelineLayout (scoring)", r);
-    layout = vk::PipelineLayout(dev, pl);
-    auto e = make_compute(dev, pl, hvs_evidence_comp, sizeof(hvs_evidence_comp));
+    auto cb = gpu::make_compute_bindings(dev, 2, kBindings - 2, sizeof(ScorePush), "scoring");
+    if (!cb) return cb.error();
+    set_layout = std::move(cb->set_layout), layout = std::move(cb->layout), pool = std::move(cb->pool);
+    set = cb->set;
+    auto e = gpu::make_compute_pipeline(dev, layout, hvs_evidence_comp, sizeof(hvs_evidence_comp), "evidence");
     if (!e) return e.error();
     evidence_pipe = std::move(e).value();
-    auto s = make_compute(dev, pl, hvs_sites_comp, sizeof(hvs_sites_comp));
+    auto s = gpu::make_compute_pipeline(dev, layout, hvs_sites_comp, sizeof(hvs_sites_comp), "sites");
     if (!s) return s.error();
     sites_pipe = std::move(s).value();
-    VkDescriptorPoolSize sizes[2] = {{VK_DESCRIPTOR_TYPE_STORAGE_IMAGE, 2}, {VK_DESCRIPTOR_TYPE_STORAGE_BUFFER, 6}};
-    VkDescriptorPoolCreateInfo dpi{VK_STRUCTURE_TYPE_DESCRIPTOR_POOL_CREATE_INFO};
-    dpi.maxSets = 1;
-    dpi.poolSizeCount = 2;
-    dpi.pPoolSizes = sizes;
-    VkDescriptorPool dp;
-    if (VkResult r = vkCreateDescriptorPool(dev, &dpi, nullptr, &dp); r != VK_SUCCESS)
-      return vk::vk_error("vkCreateDescriptorPool (scoring)", r);
-    pool = vk::DescriptorPool(dev, dp);
-    VkDescriptorSetAllocateInfo dai{VK_STRUCTURE_TYPE_DESCRIPTOR_SET_ALLOCATE_INFO};
-    dai.descriptorPool = dp;
-    dai.descriptorSetCount = 1;
-    dai.pSetLayouts = &sl;
-    if (VkResult r = vkAllocateDescriptorSets(dev, &dai, &set); r != VK_SUCCESS)
-      return vk::vk_error("vkAllocateDescriptorSets (scoring)", r);
     return {};
   }
 
@@ -133,26 +85,9 @@ struct GpuScorer::Impl {
   }
 
   void write_set(const gpu::RendererState& st) {
-    VkDescriptorImageInfo images[2] = {{VK_NULL_HANDLE, st.att_depth.view, VK_IMAGE_LAYOUT_GENERAL},
-                                       {VK_NULL_HANDLE, st.att_hsv.view, VK_IMAGE_LAYOUT_GENERAL}};
-    const vk::BufferAlloc* bufs[6] = {&obs_depth, &obs_hsv, &tiles, &sites, &counters, &site_out};
-    VkDescriptorBufferInfo infos[6];
-    VkWriteDescriptorSet w[kBindings]{};
-    for (uint32_t i = 0; i < kBindings; ++i) {
-      w[i].sType = VK_STRUCTURE_TYPE_WRITE_DESCRIPTOR_SET;
-      w[i].dstSet = set;
-      w[i].dstBinding = i;
-      w[i].descriptorCount = 1;
-      if (i < 2) {
-        w[i].descriptorType = VK_DESCRIPTOR_TYPE_STORAGE_IMAGE;
-        w[i].pImageInfo = &images[i];
-      } else {
-        infos[i - 2] = {bufs[i - 2]->buffer, 0, VK_WHOLE_SIZE};
-        w[i].descriptorType = VK_DESCRIPTOR_TYPE_STORAGE_BUFFER;
-        w[i].pBufferInfo = &infos[i - 2];
-      }
-    }
-    vkUpdateDescriptorSets(ctx.device(), kBindings, w, 0, nullptr);
+    gpu::write_compute_set(
+        ctx.device(), set, {st.att_depth.view, st.att_hsv.view},
+        {obs_depth.buffer, obs_hsv.buffer, tiles.buffer, sites.buffer, counters.buffer, site_out.buffer});
   }
 
   Status upload_observed(const ObservedFrame& obs) {

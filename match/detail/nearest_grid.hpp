@@ -6,9 +6,10 @@
 // Queries outside the grid (farther than `margin` from the bounding box, so from every point) find nothing.
 // Filled on demand, a cell is searched with the kD-tree the first time a query lands in it (the answer is the
 // same as the eager tree fill's): for a table that few queries visit, such as a segment's, which the polish
-// queries only near the model. Eagerly, the table is filled whichever way costs less: a kD-tree search per cell, or by splatting every point into
-// the cells within margin + half a cell diagonal of it (a cell no point reaches that way holds none; such
-// cells are farther than the margin from every point, beyond any pairing distance used with the table).
+// queries only near the model. Eagerly, the table is filled whichever way costs less: a kD-tree search per
+// cell, or by splatting every point into the cells within margin + half a cell diagonal of it (a cell no point
+// reaches that way holds none; such cells are farther than the margin from every point, beyond any pairing
+// distance used with the table).
 #include <Eigen/Core>
 #include <algorithm>
 #include <atomic>
