@@ -37,11 +37,8 @@ constexpr int kBinSize = 16;                 // grid pixels per bin side
 
 struct ComposePass::Impl {
   const vk::Context& ctx;
-  vk::DescriptorSetLayout set_layout;
-  vk::PipelineLayout layout;
+  ComputeBindings bind;  // set layout, pipeline layout, pool and the one set
   vk::Pipeline pipe;
-  vk::DescriptorPool pool;
-  VkDescriptorSet set = VK_NULL_HANDLE;
   vk::BufferAlloc tiles, bins, records, control;
   ComposePush push{};
   std::vector<int> tile_hyp;  // page tile -> hypothesis
@@ -64,16 +61,15 @@ struct ComposePass::Impl {
     VkDevice dev = ctx.device();
     auto cb = make_compute_bindings(dev, 2, kBindings - 2, sizeof(ComposePush), "compose");
     if (!cb) return cb.error();
-    set_layout = std::move(cb->set_layout), layout = std::move(cb->layout), pool = std::move(cb->pool);
-    set = cb->set;
-    auto p = make_compute_pipeline(dev, layout, hvs_compose_comp, sizeof(hvs_compose_comp), "compose");
+    bind = std::move(cb).value();
+    auto p = make_compute_pipeline(dev, bind.layout, hvs_compose_comp, sizeof(hvs_compose_comp), "compose");
     if (!p) return p.error();
     pipe = std::move(p).value();
     return {};
   }
 
   void write_set(const RendererState& st, const vk::BufferAlloc& obs_depth, const vk::BufferAlloc& obs_hsv) {
-    write_compute_set(ctx.device(), set, {st.att_depth.view, st.att_hsv.view},
+    write_compute_set(ctx.device(), bind.set, {st.att_depth.view, st.att_hsv.view},
                       {obs_depth.buffer, obs_hsv.buffer, tiles.buffer, bins.buffer, records.buffer, control.buffer});
   }
 
@@ -169,8 +165,8 @@ Status ComposePass::prepare(const ObservedFrame& obs, const std::vector<Placemen
 void ComposePass::record(VkCommandBuffer cb) {
   Impl& im = *impl_;
   if (im.empty) return;
-  vkCmdBindDescriptorSets(cb, VK_PIPELINE_BIND_POINT_COMPUTE, im.layout, 0, 1, &im.set, 0, nullptr);
-  vkCmdPushConstants(cb, im.layout, VK_SHADER_STAGE_COMPUTE_BIT, 0, sizeof(ComposePush), &im.push);
+  vkCmdBindDescriptorSets(cb, VK_PIPELINE_BIND_POINT_COMPUTE, im.bind.layout, 0, 1, &im.bind.set, 0, nullptr);
+  vkCmdPushConstants(cb, im.bind.layout, VK_SHADER_STAGE_COMPUTE_BIT, 0, sizeof(ComposePush), &im.push);
   vkCmdBindPipeline(cb, VK_PIPELINE_BIND_POINT_COMPUTE, im.pipe);
   vkCmdDispatch(cb, im.groups_x, im.groups_y, 1);
   VkMemoryBarrier mb{VK_STRUCTURE_TYPE_MEMORY_BARRIER};
@@ -196,7 +192,7 @@ Result<bool> ComposePass::collect(std::vector<uint32_t>& records, std::vector<ui
     // the descriptor must point at the new buffer: rewrite only the records binding
     VkDescriptorBufferInfo info{im.records.buffer, 0, VK_WHOLE_SIZE};
     VkWriteDescriptorSet w{VK_STRUCTURE_TYPE_WRITE_DESCRIPTOR_SET};
-    w.dstSet = im.set;
+    w.dstSet = im.bind.set;
     w.dstBinding = 6;
     w.descriptorCount = 1;
     w.descriptorType = VK_DESCRIPTOR_TYPE_STORAGE_BUFFER;

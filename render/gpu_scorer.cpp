@@ -50,11 +50,8 @@ SiteVisibility visibility_from(uint32_t code) {
 struct GpuScorer::Impl {
   const vk::Context& ctx;
   EvidenceParams params;
-  vk::DescriptorSetLayout set_layout;
-  vk::PipelineLayout layout;
+  gpu::ComputeBindings bind;  // set layout, pipeline layout, pool and the one set
   vk::Pipeline evidence_pipe, sites_pipe;
-  vk::DescriptorPool pool;
-  VkDescriptorSet set = VK_NULL_HANDLE;
   vk::BufferAlloc obs_depth, obs_hsv, tiles, sites, counters, site_out;  // host-visible
   std::unique_ptr<gpu::ComposePass> compose;  // created on the first scene request
 
@@ -64,12 +61,11 @@ struct GpuScorer::Impl {
     VkDevice dev = ctx.device();
     auto cb = gpu::make_compute_bindings(dev, 2, kBindings - 2, sizeof(ScorePush), "scoring");
     if (!cb) return cb.error();
-    set_layout = std::move(cb->set_layout), layout = std::move(cb->layout), pool = std::move(cb->pool);
-    set = cb->set;
-    auto e = gpu::make_compute_pipeline(dev, layout, hvs_evidence_comp, sizeof(hvs_evidence_comp), "evidence");
+    bind = std::move(cb).value();
+    auto e = gpu::make_compute_pipeline(dev, bind.layout, hvs_evidence_comp, sizeof(hvs_evidence_comp), "evidence");
     if (!e) return e.error();
     evidence_pipe = std::move(e).value();
-    auto s = gpu::make_compute_pipeline(dev, layout, hvs_sites_comp, sizeof(hvs_sites_comp), "sites");
+    auto s = gpu::make_compute_pipeline(dev, bind.layout, hvs_sites_comp, sizeof(hvs_sites_comp), "sites");
     if (!s) return s.error();
     sites_pipe = std::move(s).value();
     return {};
@@ -86,7 +82,7 @@ struct GpuScorer::Impl {
 
   void write_set(const gpu::RendererState& st) {
     gpu::write_compute_set(
-        ctx.device(), set, {st.att_depth.view, st.att_hsv.view},
+        ctx.device(), bind.set, {st.att_depth.view, st.att_hsv.view},
         {obs_depth.buffer, obs_hsv.buffer, tiles.buffer, sites.buffer, counters.buffer, site_out.buffer});
   }
 
@@ -286,8 +282,8 @@ Result<std::vector<HypothesisEvidence>> GpuScorer::run(const ObservedFrame& obse
     Status s = im.ctx.submit_and_wait([&](VkCommandBuffer cb) {
       st.record_raster(cb, page, *gms, static_cast<int>(page.size()), stats_, /*score_only=*/true);
       // The render pass's outgoing dependency makes the attachments visible to compute reads.
-      vkCmdBindDescriptorSets(cb, VK_PIPELINE_BIND_POINT_COMPUTE, im.layout, 0, 1, &im.set, 0, nullptr);
-      vkCmdPushConstants(cb, im.layout, VK_SHADER_STAGE_COMPUTE_BIT, 0, sizeof(push), &push);
+      vkCmdBindDescriptorSets(cb, VK_PIPELINE_BIND_POINT_COMPUTE, im.bind.layout, 0, 1, &im.bind.set, 0, nullptr);
+      vkCmdPushConstants(cb, im.bind.layout, VK_SHADER_STAGE_COMPUTE_BIT, 0, sizeof(push), &push);
       vkCmdBindPipeline(cb, VK_PIPELINE_BIND_POINT_COMPUTE, im.evidence_pipe);
       vkCmdDispatch(cb, static_cast<uint32_t>(tiles.size()), 1, 1);
       if (!sites.empty()) {

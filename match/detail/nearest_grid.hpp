@@ -102,7 +102,6 @@ class NearestGrid {
           f.z() < static_cast<float>(dims_[2])))
       return -1;
     const int x = static_cast<int>(f.x()), y = static_cast<int>(f.y()), z = static_cast<int>(f.z());
-    if (x >= dims_[0] || y >= dims_[1] || z >= dims_[2]) return -1;  // rounding at the top edge
     const size_t k = slot(x, y, z);
     if (narrow_) return index16_[k] == kNone16 ? -1 : static_cast<int32_t>(index16_[k]);
     if (!lazy_) return index32_[k];
