@@ -10,6 +10,7 @@ add_library(hvs_core
   ply_loader.cpp
   pcd_loader.cpp
   model_io.cpp
+  file_access.cpp
   bop_dataset.cpp
   bop_csv.cpp
   image_io.cpp

@@ -248,7 +248,14 @@ Status write_color_png(const std::string& path, const ColorImage& color) {
 namespace detail {
 
 Result<Image<Rgba8>> read_rgba_image(const std::string& path) {
-  Result<cv::Mat> m = imread_checked(path, cv::IMREAD_UNCHANGED);
+  if (!detail::file_exists(path)) return Error{path + ": image file does not exist"};
+  Result<std::string> bytes = detail::read_file_bytes(path, ImageLimits{}.max_file_bytes);
+  if (!bytes) return bytes.error();
+  return decode_rgba_image(*bytes, path);
+}
+
+Result<Image<Rgba8>> decode_rgba_image(const std::string& bytes, const std::string& path) {
+  Result<cv::Mat> m = decode_checked(bytes, cv::IMREAD_UNCHANGED, path, ImageLimits{});
   if (!m) return m.error();
   cv::Mat img = *m;
   if (img.depth() == CV_16U) img.convertTo(img, CV_8U, 1.0 / 257.0);

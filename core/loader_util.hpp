@@ -59,5 +59,12 @@ void set_identity(Model& model, const std::string& path, const ModelLoadOptions&
 
 /// 8-bit image file (PNG/JPEG, via OpenCV) as RGBA8; grey and RGB get alpha 255. Used for PLY TextureFile.
 Result<Image<Rgba8>> read_rgba_image(const std::string& path);
+/// The same from the file's bytes; `what` names it in errors.
+Result<Image<Rgba8>> decode_rgba_image(const std::string& bytes, const std::string& what);
+
+/// The loaders on bytes held in memory (load_model_bytes): `name` stands for the file in errors, and the model is
+/// self-contained (ExternalFiles::None): no external file, no sites sidecar.
+Result<Model> load_gltf_bytes(const std::string& bytes, const std::string& name, const ModelLoadOptions& options);
+Result<Model> load_ply_bytes(const std::string& bytes, const std::string& name, const ModelLoadOptions& options);
 
 }  // namespace hvs::detail

@@ -15,29 +15,6 @@ namespace hvs {
 namespace detail {
 namespace fs = std::filesystem;
 
-Result<std::string> read_file_bytes(const std::string& path, uint64_t max_bytes) {
-  std::error_code ec;
-  const fs::file_status st = fs::status(path, ec);
-  if (ec || !fs::exists(st)) return Error{path + ": file does not exist"};
-  if (fs::is_directory(st)) return Error{path + ": is a directory, not a file"};
-  const uintmax_t size = fs::file_size(path, ec);
-  if (ec) return Error{path + ": cannot determine the file size (" + ec.message() + ")"};
-  if (size > max_bytes)
-    return Error{path + ": file is " + std::to_string(size) + " bytes, more than the limit of " +
-                 std::to_string(max_bytes)};
-  std::ifstream in(path, std::ios::binary);
-  if (!in) return Error{path + ": cannot open the file for reading"};
-  std::string bytes(static_cast<size_t>(size), '\0');
-  if (size > 0 && !in.read(bytes.data(), static_cast<std::streamsize>(size)))
-    return Error{path + ": read error after " + std::to_string(in.gcount()) + " bytes"};
-  return bytes;
-}
-
-bool file_exists(const std::string& path) {
-  std::error_code ec;
-  return fs::is_regular_file(path, ec);
-}
-
 std::string file_stem(const std::string& path) { return fs::path(path).stem().string(); }
 
 std::string directory_of(const std::string& path) {
@@ -161,6 +138,15 @@ Result<Model> load_model(const std::string& path, const ModelLoadOptions& option
   if (ext == ".ply") return load_ply(path, options);
   if (ext == ".pcd") return load_pcd(path, options);
   return Error{path + ": unknown model format '" + ext + "' (expected .gltf, .glb, .ply or .pcd)"};
+}
+
+Result<Model> load_model_bytes(const std::string& bytes, const std::string& format, const std::string& name,
+                               const ModelLoadOptions& options) {
+  ModelLoadOptions o = options;
+  o.external_files = ExternalFiles::None;
+  if (format == "glb" || format == "gltf") return detail::load_gltf_bytes(bytes, name, o);
+  if (format == "ply") return detail::load_ply_bytes(bytes, name, o);
+  return Error{name + ": unknown model format '" + format + "' (expected glb, gltf or ply)"};
 }
 
 }  // namespace hvs

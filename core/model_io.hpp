@@ -13,6 +13,7 @@
 #include <cstdint>
 #include <string>
 
+#include "core/file_access.hpp"
 #include "core/model.hpp"
 
 namespace hvs {
@@ -28,9 +29,13 @@ struct ModelLoadOptions {
   size_t max_triangles = 20'000'000;   ///< refuse files with more triangles
   uint64_t max_texture_pixels = uint64_t{1} << 26;  ///< refuse glTF textures with more pixels (checked on the header)
   uint64_t max_file_bytes = uint64_t{1} << 32;      ///< refuse model files (and glTF external buffers) larger than this
+  /// Where glTF buffer / image uris and a PLY TextureFile may point (core/file_access.hpp): on disk the model's own
+  /// folder; load_model_bytes always uses None.
+  ExternalFiles external_files = ExternalFiles::SameFolder;
 };
 
-/// glTF 2.0: external, embedded (.glb BIN chunk) and data-URI buffers; all mesh primitives of the default
+/// glTF 2.0: external (inside the file's folder, see ModelLoadOptions::external_files), embedded (.glb BIN chunk)
+/// and data-URI buffers; all mesh primitives of the default
 /// scene with node transforms flattened; baseColorFactor, COLOR_0, baseColorTexture + TEXCOORD_0;
 /// correlation sites from the root node's or mesh's `extras.hvs_sites` ([{"position":[x,y,z],"normal":[..],"name":..}]).
 /// Draco and other required extensions are rejected.
@@ -56,6 +61,13 @@ Result<Model> load_pcd(const std::string& path, const ModelLoadOptions& options 
 
 /// Dispatches on the extension (.gltf, .glb, .ply, .pcd).
 Result<Model> load_model(const std::string& path, const ModelLoadOptions& options = {});
+
+/// A model file held in memory, as a client sends it: `format` "glb", "gltf" or "ply"; `name` stands for the file
+/// in every error ("upload: buffers[0].uri: ..."), so that no server path is ever named. Self-contained whatever
+/// options.external_files says: a glTF uri that is not a data: URI, or a PLY TextureFile that the model maps, is
+/// refused naming the field; nothing but `bytes` is read (no sites sidecar either).
+Result<Model> load_model_bytes(const std::string& bytes, const std::string& format, const std::string& name,
+                               const ModelLoadOptions& options = {});
 
 /// One node instance of a glTF scene (depth-first from the default scene's roots): its global transform
 /// (glTF units and axes) and its extras as JSON text ("" when none). For reading back exported scenes.

@@ -7,6 +7,7 @@
 #include <sstream>
 #include <string_view>
 
+#include "core/file_access.hpp"
 #include "core/loader_util.hpp"
 #include "core/model_io.hpp"
 
@@ -418,9 +419,10 @@ class PlyReader {
   Source& src_;
 };
 
-Result<Model> load_ply_impl(const std::string& path, const ModelLoadOptions& options) {
-  Result<std::string> bytes = detail::read_file_bytes(path, options.max_file_bytes);
-  if (!bytes) return bytes.error();
+/// `path` names the file in errors; `dir` is its folder, "" for bytes from the network (no texture file, no
+/// sites sidecar).
+Result<Model> load_ply_impl(const std::string* bytes, const std::string& path, const std::string& dir,
+                            const ModelLoadOptions& options) {
   Result<PlyHeader> header = parse_header(*bytes, path);
   if (!header) return header.error();
   const PlyHeader& h = *header;
@@ -502,9 +504,14 @@ Result<Model> load_ply_impl(const std::string& path, const ModelLoadOptions& opt
   // Texture named in the header (`comment TextureFile x.png`); used only when something maps it.
   const bool has_uv = vertex_uv || !data.corner_uv.empty();
   if (!h.texture_file.empty() && has_uv && m.kind == ModelKind::Mesh) {
-    const std::string tex_path = detail::directory_of(path) + "/" + h.texture_file;
-    Result<Image<Rgba8>> tex = detail::read_rgba_image(tex_path);
-    if (!tex) return Error{path + ": texture '" + h.texture_file + "' named in the header: " + tex.message()};
+    if (dir.empty() || options.external_files == ExternalFiles::None)
+      return Error{path + ": comment TextureFile: names an external file; a model sent to the server must be "
+                          "self-contained (send a .glb with the texture in its binary chunk)"};
+    // Confined to the model's folder (core/file_access.hpp) and bounded like the model itself.
+    Result<std::string> tex_bytes = read_confined_file(dir, h.texture_file, options.max_file_bytes);
+    if (!tex_bytes) return Error{path + ": comment TextureFile: " + tex_bytes.message()};
+    Result<Image<Rgba8>> tex = detail::decode_rgba_image(*tex_bytes, "'" + h.texture_file + "'");
+    if (!tex) return Error{path + ": comment TextureFile: " + tex.message()};
     m.texture = std::move(*tex);
     if (!vertex_uv) detail::split_corner_uvs(m, data.corner_uv);
   } else {
@@ -513,9 +520,11 @@ Result<Model> load_ply_impl(const std::string& path, const ModelLoadOptions& opt
   if (m.kind == ModelKind::PointSet && options.point_radius > 0)
     m.radii.assign(m.positions.size(), options.point_radius);
 
-  Result<std::vector<CorrelationSite>> sites = detail::read_sites_sidecar(path, scale);
-  if (!sites) return sites.error();
-  m.sites = std::move(*sites);
+  if (!dir.empty()) {
+    Result<std::vector<CorrelationSite>> sites = detail::read_sites_sidecar(path, scale);
+    if (!sites) return sites.error();
+    m.sites = std::move(*sites);
+  }
   if (Status s = finalize_model(m, path); !s) return s.error();
   return m;
 }
@@ -523,7 +532,22 @@ Result<Model> load_ply_impl(const std::string& path, const ModelLoadOptions& opt
 }  // namespace
 
 Result<Model> load_ply(const std::string& path, const ModelLoadOptions& options) {
-  return detail::guarded(path, [&] { return load_ply_impl(path, options); });
+  return detail::guarded(path, [&]() -> Result<Model> {
+    Result<std::string> bytes = detail::read_file_bytes(path, options.max_file_bytes);
+    if (!bytes) return bytes.error();
+    return load_ply_impl(&*bytes, path, detail::directory_of(path), options);
+  });
 }
+
+namespace detail {
+Result<Model> load_ply_bytes(const std::string& bytes, const std::string& name, const ModelLoadOptions& options) {
+  return guarded(name, [&]() -> Result<Model> {
+    if (bytes.size() > options.max_file_bytes)
+      return Error{name + ": file is " + std::to_string(bytes.size()) + " bytes, more than the limit of " +
+                   std::to_string(options.max_file_bytes)};
+    return load_ply_impl(&bytes, name, "", options);
+  });
+}
+}  // namespace detail
 
 }  // namespace hvs

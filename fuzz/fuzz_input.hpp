@@ -19,8 +19,8 @@ class InputFile {
   explicit InputFile(const std::string& name) {
     const char* base = std::filesystem::is_directory("/dev/shm") ? "/dev/shm" : "/tmp";
     dir_ = std::string(base) + "/hvs-fuzz-" + std::to_string(::getpid());
-    std::filesystem::create_directories(dir_);
     path_ = dir_ + "/" + name;
+    std::filesystem::create_directories(std::filesystem::path(path_).parent_path());
   }
   ~InputFile() {
     std::error_code ec;
@@ -28,6 +28,9 @@ class InputFile {
   }
   InputFile(const InputFile&) = delete;
   InputFile& operator=(const InputFile&) = delete;
+
+  /// The process's own folder (the input may lie in a subfolder of it).
+  const std::string& dir() const { return dir_; }
 
   /// Replaces the file's contents with the input; returns its path.
   const std::string& write(const uint8_t* data, size_t size) {

@@ -124,3 +124,14 @@ binc = blob + b"\0" * (-len(blob) % 4)
 glb = struct.pack("<III", 0x46546C67, 2, 12 + 8 + len(js) + 8 + len(binc)) + struct.pack("<II", len(js), 0x4E4F534A) + js + \
       struct.pack("<II", len(binc), 0x004E4942) + binc
 put("fuzz_gltf", "gen_features.glb", glb)
+
+# --- glTF uri forms (core/file_access.hpp): fuzz_gltf.cpp lays out inside.bin, ../secret.bin, link.bin, fifo.bin ---
+for i, uri in enumerate(["inside.bin", "../secret.bin", "%2e%2e/secret.bin", "..%2Fsecret.bin", "link.bin", "fifo.bin",
+                         "sub/../inside.bin", "/etc/passwd", "/proc/self/environ", "file:///etc/passwd", "file:inside.bin",
+                         "data:application/octet-stream;base64," + base64.b64encode(pos).decode()]):
+    d = {"asset": {"version": "2.0"}, "scene": 0, "scenes": [{"nodes": [0]}], "nodes": [{"mesh": 0}],
+         "meshes": [{"primitives": [{"attributes": {"POSITION": 0}}]}],
+         "accessors": [{"bufferView": 0, "componentType": 5126, "count": 3, "type": "VEC3"}],
+         "bufferViews": [{"buffer": 0, "byteLength": 36}],
+         "buffers": [{"byteLength": 36 if uri.startswith("data:") else 4096, "uri": uri}]}
+    put("fuzz_gltf", "gen_uri_%02d.gltf" % i, json.dumps(d).encode())

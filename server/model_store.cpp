@@ -116,6 +116,12 @@ Result<std::unique_ptr<ModelStore>> ModelStore::open(const std::string& dir, con
   return store;
 }
 
+std::string ModelStore::without_folder(std::string message) const {
+  for (const std::string& dir : {fs::path(dir_).string() + "/", fs::path(dir_).string()})
+    for (size_t at; !dir.empty() && (at = message.find(dir)) != std::string::npos;) message.erase(at, dir.size());
+  return message;
+}
+
 std::shared_ptr<const ModelSet> ModelStore::current() const {
   std::lock_guard lock(mutex_);
   return current_;
@@ -130,21 +136,17 @@ Result<StoredModel> ModelStore::add(int id, const std::string& format, const std
   std::lock_guard one(add_mutex_);
   char stem[32];
   std::snprintf(stem, sizeof stem, "obj_%06d", id);
+  // Loaded from the bytes themselves, self-contained (core/file_access.hpp): an upload names no file of the server's,
+  // and its errors name "upload", never a server path. Nothing is written before it has loaded.
+  ModelLoadOptions o;
+  o.id = id;
+  o.name = stem;
+  o.max_file_bytes = params_.max_model_bytes;
+  if (format == "ply") o.units = LengthUnit::Millimetre;  // BOP models
+  auto m = load_model_bytes(bytes, format, "upload", o);
+  if (!m) return Error{m.message()};
   const fs::path final_path = fs::path(dir_) / (std::string(stem) + "." + format);
   const fs::path tmp = fs::path(dir_) / (".upload_" + std::string(stem) + "." + format);
-  {
-    std::ofstream out(tmp, std::ios::binary | std::ios::trunc);
-    out.write(bytes.data(), static_cast<std::streamsize>(bytes.size()));
-    if (!out) return Error{tmp.string() + ": cannot be written"};
-  }
-  auto m = load_file(tmp, id, format);
-  if (!m) {
-    std::error_code ec;
-    fs::remove(tmp, ec);
-    std::string msg = m.message();
-    if (auto pos = msg.find(tmp.string()); pos != std::string::npos) msg.replace(pos, tmp.string().size(), "upload");
-    return Error{msg};
-  }
   std::map<int, StoredModel> models = current()->models;
   StoredModel s;
   s.model = std::move(*m);
@@ -155,18 +157,27 @@ Result<StoredModel> ModelStore::add(int id, const std::string& format, const std
   if (format == "glb") s.glb = std::make_shared<const std::string>(bytes);
   models[id] = std::move(s);
   auto set = make_set(std::move(models), current()->version + 1);
-  if (!set) {
-    std::error_code ec;
-    fs::remove(tmp, ec);
-    return set.error();
+  if (!set) return Error{without_folder(set.message())};
+  {
+    std::ofstream out(tmp, std::ios::binary | std::ios::trunc);
+    out.write(bytes.data(), static_cast<std::streamsize>(bytes.size()));
+    out.close();
+    if (!out) {
+      std::error_code ec;
+      fs::remove(tmp, ec);
+      return Error{std::string(stem) + ": the server cannot store the model (write error in its models folder)"};
+    }
   }
   std::error_code ec;
-  for (const char* ext : {".ply", ".glb", ".gltf"}) {
+  fs::rename(tmp, final_path, ec);
+  if (ec) {
+    fs::remove(tmp, ec);
+    return Error{std::string(stem) + ": the server cannot store the model (" + ec.message() + ")"};
+  }
+  for (const char* ext : {".ply", ".glb", ".gltf"}) {  // the model it replaces, in another format
     const fs::path other = fs::path(dir_) / (std::string(stem) + ext);
     if (other != final_path) fs::remove(other, ec);
   }
-  fs::rename(tmp, final_path, ec);
-  if (ec) return Error{final_path.string() + ": cannot be stored: " + ec.message()};
   StoredModel result = (*set)->models.at(id);
   std::lock_guard lock(mutex_);
   current_ = std::move(*set);

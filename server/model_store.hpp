@@ -51,12 +51,15 @@ class ModelStore {
   const std::vector<std::string>& load_errors() const { return load_errors_; }
   const std::string& dir() const { return dir_; }
 
-  /// Validates `bytes` as a model file of `format` ("ply": BOP, millimetres; "glb": metres) by loading it,
-  /// then stores it as obj_XXXXXX.<format> (replacing any file of that id) and publishes a new set. The old
-  /// file and set stay untouched when anything fails. Thread-safe.
+  /// Validates `bytes` as a model file of `format` ("ply": BOP, millimetres; "glb": metres) by loading it from
+  /// memory, self-contained (load_model_bytes: an external uri or TextureFile is refused), then stores it as
+  /// obj_XXXXXX.<format> (replacing any file of that id) and publishes a new set. The folder and the set stay
+  /// untouched when anything fails, and no error names a server path. Thread-safe.
   Result<StoredModel> add(int id, const std::string& format, const std::string& bytes);
 
  private:
+  std::string without_folder(std::string message) const;  ///< the models folder taken out of a message
+
   std::string dir_;
   ModelStoreParams params_;
   std::vector<std::string> load_errors_;

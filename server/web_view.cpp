@@ -292,7 +292,7 @@ HttpResponse WebView::static_file(const std::string& root, const std::string& re
   const fs::path path = fs::path(root) / rel;
   if (!fs::is_regular_file(path)) return error(404, "/" + rel + ": not found");
   auto bytes = detail::read_file_bytes(path.string());
-  if (!bytes) return error(500, bytes.message());
+  if (!bytes) return error(500, "/" + rel + ": cannot be read");  // the message would name the server's folder
   HttpResponse res = bytes_response(std::move(*bytes), content_type_of(rel));
   res.headers["Cache-Control"] = "no-cache";
   return res;

@@ -13,3 +13,5 @@ hvs_add_test(test_core_bop SOURCES core/test_bop.cpp core/test_util.cpp
 hvs_add_test(test_core_csv SOURCES core/test_csv.cpp core/test_util.cpp LIBS ${HVS_CORE_TEST_LIBS})
 # Limits by construction and the regression inputs of the fuzzers (fuzz/regressions/, HARDENING.md).
 hvs_add_test(test_core_hardening SOURCES core/test_hardening.cpp core/test_util.cpp LIBS ${HVS_CORE_TEST_LIBS})
+# Files that model files name: confined to the model's folder, refused for bytes from the network.
+hvs_add_test(test_core_file_access SOURCES core/test_file_access.cpp core/test_util.cpp LIBS ${HVS_CORE_TEST_LIBS})

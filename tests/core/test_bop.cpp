@@ -230,6 +230,19 @@ TEST(CoreBop, RejectsMissingAndInconsistentFiles) {
   EXPECT_THAT(read_scene_gt(scene + "/scene_gt.json").message(), HasSubstr("\"obj_id\" is missing"));
   test::write_bytes(root + "/models/models_info.json", R"({"5": {"diameter": 201.4}})");
   EXPECT_THAT(open_bop_dataset(root).message(), HasSubstr("obj 5: \"min_x\" is missing or not a number"));
+
+  // Paths never come from the JSON: image and object ids are integers, and the files are built from them
+  // (rgb/000003.png, models/obj_000005.ply). A key that looks like a path is refused as a key.
+  for (const char* key : {"../../etc/passwd", "/etc/passwd", "3/../../x", "%2e%2e"}) {
+    test::write_bytes(scene + "/scene_camera.json", "{\"" + std::string(key) + "\": {\"cam_K\": [1,0,1,0,1,1,0,0,1]}}");
+    EXPECT_THAT(read_scene_camera(scene + "/scene_camera.json").message(),
+                HasSubstr("key '" + std::string(key) + "' is not a non-negative integer id"));
+    test::write_bytes(scene + "/scene_gt.json", "{\"" + std::string(key) + "\": []}");
+    EXPECT_THAT(read_scene_gt(scene + "/scene_gt.json").message(),
+                HasSubstr("key '" + std::string(key) + "' is not a non-negative integer id"));
+    test::write_bytes(root + "/models/models_info.json", "{\"" + std::string(key) + "\": {}}");
+    EXPECT_THAT(open_bop_dataset(root).message(), HasSubstr("key '" + std::string(key) + "' is not a non-negative integer id"));
+  }
 }
 
 }  // namespace

@@ -132,6 +132,25 @@ TEST(CoreHardening, GltfImageBufferViewOutsideItsBufferIsAnError) {
             test::read_bytes(std::string(HVS_SOURCE_DIR) + "/fuzz/regressions/fuzz_gltf/image_bufferview_past_buffer.glb"));
 }
 
+TEST(CoreHardening, GltfUrisThatEscapeTheModelsFolderAreRefused) {
+  // fuzz/regressions/fuzz_gltf/passwd_escape.gltf: issue 16's upload, a buffer uri of ../../../../../../etc/passwd
+  // with the file's size as byteLength, which loaded /etc/passwd's bytes as vertices; secret_escape.glb: a GLB whose
+  // buffer is ../secret.bin (fuzz_gltf.cpp lays out such a file with a marker value beside its input).
+  const std::string dir = std::string(HVS_SOURCE_DIR) + "/fuzz/regressions/fuzz_gltf/";
+  const std::string passwd = dir + "passwd_escape.gltf", secret = dir + "secret_escape.glb";
+  EXPECT_EQ(load_gltf(passwd).message(),
+            passwd + ": buffers[0].uri: '../../../../../../etc/passwd' leads out of the model's folder");
+  EXPECT_EQ(load_gltf(secret).message(), secret + ": buffers[0].uri: '../secret.bin' leads out of the model's folder");
+  for (const std::string& p : {passwd, secret}) {
+    const std::string bytes = test::read_bytes(p);
+    Result<Model> m = load_model_bytes(bytes, p.substr(p.size() - 3) == "glb" ? "glb" : "gltf", "upload");
+    ASSERT_FALSE(m.ok());
+    EXPECT_THAT(m.message(), HasSubstr("upload: buffers[0].uri: names an external file"));
+    EXPECT_THAT(m.message(), ::testing::Not(HasSubstr("passwd")));
+    EXPECT_THAT(m.message(), ::testing::Not(HasSubstr("secret")));
+  }
+}
+
 TEST(CoreHardening, PlyVertexOrFaceElementDeclaredTwiceIsAnError) {
   // fuzz/regressions/fuzz_ply/duplicate_vertex_element.ply: the first vertex element was read with the second
   // one's property layout (a heap-buffer-overflow).

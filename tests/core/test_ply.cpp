@@ -200,7 +200,7 @@ TEST(CorePly, PolygonsAreFannedAndTexturesRead) {
 
   // A texture named in the header that does not exist is an error.
   std::filesystem::remove(dir.file("tex.png"));
-  EXPECT_THAT(load_ply(dir.file("poly.ply")).message(), HasSubstr("texture 'tex.png' named in the header"));
+  EXPECT_THAT(load_ply(dir.file("poly.ply")).message(), HasSubstr("comment TextureFile: 'tex.png': file does not exist"));
 }
 
 TEST(CorePly, SidecarSitesInFileUnits) {

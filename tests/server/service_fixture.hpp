@@ -3,6 +3,7 @@
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <filesystem>
 #include <fstream>
 #include <sstream>
@@ -11,6 +12,7 @@
 #include "core/bop.hpp"
 #include "server/client.hpp"
 #include "server/convert.hpp"
+#include "server/model_store.hpp"
 #include "tests/support/cli.hpp"
 #include "tests/support/server_process.hpp"
 
@@ -72,6 +74,50 @@ inline grpc::Status call_list(v1::HypothesisVerifier::Stub& stub, v1::ListModels
   grpc::ClientContext ctx;
   server::prepare_context(ctx, o, 30);
   return stub.ListModels(&ctx, {}, res);
+}
+
+/// UploadModel with `bytes` in 64 KiB chunks after the header.
+inline grpc::Status upload_model(v1::HypothesisVerifier::Stub& stub, const std::string& class_id,
+                                 const std::string& format, const std::string& bytes, v1::ModelInfo* info,
+                                 const server::ChannelOptions& o = {}) {
+  grpc::ClientContext ctx;
+  server::prepare_context(ctx, o, 60);
+  auto w = stub.UploadModel(&ctx, info);
+  v1::ModelChunk c;
+  c.mutable_header()->set_class_id(class_id);
+  c.mutable_header()->set_format(format);
+  c.mutable_header()->set_total_bytes(bytes.size());
+  w->Write(c);
+  for (size_t off = 0; off < bytes.size(); off += 65536) {
+    v1::ModelChunk d;
+    d.set_data(bytes.substr(off, 65536));
+    w->Write(d);
+  }
+  w->WritesDone();
+  return w->Finish();
+}
+
+/// A GLB whose one buffer is the external file `uri` of `byte_length` bytes (no BIN chunk), with a triangle mesh
+/// over its first 36 bytes: the form of issue 16's upload, which made the server read /etc/passwd.
+inline std::string glb_with_external_buffer(const std::string& uri, size_t byte_length) {
+  std::string js = R"({"asset":{"version":"2.0"},"scene":0,"scenes":[{"nodes":[0]}],"nodes":[{"mesh":0}],)"
+                   R"("meshes":[{"primitives":[{"attributes":{"POSITION":0}}]}],)"
+                   R"("accessors":[{"bufferView":0,"componentType":5126,"count":3,"type":"VEC3"}],)"
+                   R"("bufferViews":[{"buffer":0,"byteLength":36}],"buffers":[{"byteLength":)" +
+                   std::to_string(byte_length) + R"(,"uri":")" + uri + R"("}]})";
+  while (js.size() % 4) js += ' ';
+  auto u32 = [](uint32_t v) { return std::string(reinterpret_cast<const char*>(&v), 4); };
+  return "glTF" + u32(2) + u32(static_cast<uint32_t>(12 + 8 + js.size())) + u32(static_cast<uint32_t>(js.size())) +
+         u32(0x4E4F534Au) + js;
+}
+
+/// Every file of a folder with its SHA-256, in name order: what must not change when an upload is refused.
+inline std::vector<std::string> folder_digest(const fs::path& dir) {
+  std::vector<std::string> out;
+  for (const auto& e : fs::directory_iterator(dir))
+    out.push_back(e.path().filename().string() + " " + server::sha256_hex(read_text(e.path())));
+  std::sort(out.begin(), out.end());
+  return out;
 }
 
 /// The rows of a results CSV without the time column (what must agree between server and batch CLI).

@@ -2,6 +2,7 @@
 // halfway, drain on SIGTERM, Prometheus metrics, the access log and model upload. Every server here is a real
 // `hvs serve` process (the request side is in test_service.cpp; both build the test_service executable).
 #include <sys/socket.h>
+#include <sys/stat.h>
 #include <netinet/in.h>
 #include <arpa/inet.h>
 
@@ -20,6 +21,112 @@ using ::testing::HasSubstr;
 using namespace hvs::server;
 
 // ---- security -------------------------------------------------------------------------------------------------
+
+TEST(ServiceSecurity, UploadedModelsMustBeSelfContained) {
+  // Issue 16: an uploaded model whose buffer uri named a server file was accepted and stored, its vertices the
+  // bytes of /etc/passwd. Now every external reference is INVALID_ARGUMENT naming the field, nothing is stored,
+  // no message names a server path, and the server goes on serving.
+  const fs::path dir = temp_dir("svc_upload_uri");
+  fs::create_directories(dir / "models");
+  for (const auto& e : fs::directory_iterator(kDemo + "/models")) fs::copy_file(e.path(), dir / "models" / e.path().filename());
+  auto srv = ServerProcess::start("--models " + (dir / "models").string() + " --backend cpu --access-log ''", dir, "uri");
+  ASSERT_TRUE(srv->serving()) << srv->log();
+  auto stub = stub_for(srv->address());
+  const std::vector<std::string> files_before = folder_digest(dir / "models");
+  v1::ListModelsResponse before;
+  ASSERT_TRUE(call_list(*stub, &before).ok());
+  const size_t passwd = fs::file_size("/etc/passwd");
+  const std::string models = fs::canonical(dir / "models").string();
+  auto expect_refused = [&](const std::string& format, const std::string& bytes, const std::string& field) {
+    v1::ModelInfo info;
+    const grpc::Status st = upload_model(*stub, "77", format, bytes, &info);
+    EXPECT_EQ(st.error_code(), grpc::INVALID_ARGUMENT) << st.error_message();
+    EXPECT_THAT(st.error_message(), HasSubstr(field)) << st.error_message();
+    EXPECT_THAT(st.error_message(), HasSubstr("self-contained")) << st.error_message();
+    for (const std::string& server_path : {std::string("/etc"), std::string("passwd"), models, dir.string()})
+      EXPECT_THAT(st.error_message(), ::testing::Not(HasSubstr(server_path))) << st.error_message();
+  };
+  for (const std::string& uri : {std::string("../../../../../../etc/passwd"), std::string("/etc/passwd"),
+                                 std::string("%2e%2e/%2e%2e/%2e%2e/%2e%2e/%2e%2e/%2e%2e/etc/passwd"),
+                                 std::string("file:///etc/passwd"), std::string("obj_000001.glb")})
+    for (size_t length : {passwd, size_t{36}}) expect_refused("glb", glb_with_external_buffer(uri, length), "buffers[0].uri");
+  // A PLY whose texture is a file of the server's.
+  expect_refused("ply",
+                 "ply\nformat ascii 1.0\ncomment TextureFile ../../../../../../etc/passwd\nelement vertex 3\n"
+                 "property float x\nproperty float y\nproperty float z\nproperty float s\nproperty float t\n"
+                 "element face 1\nproperty list uchar int vertex_indices\nend_header\n"
+                 "0 0 0 0 0\n10 0 0 1 0\n0 10 0 0 1\n3 0 1 2\n",
+                 "TextureFile");
+  // The command a user runs, with the file on the client's disk.
+  const std::string evil = (dir / "evil.glb").string();
+  std::ofstream(evil, std::ios::binary) << glb_with_external_buffer("../../../../../../etc/passwd", passwd);
+  const CliRun cli = run_command(std::string(HVS_CLI) + " client upload --server " + srv->address() + " --model " +
+                                 evil + " --class-id 77");
+  EXPECT_EQ(cli.code, 2) << cli.output;
+  EXPECT_THAT(cli.output, HasSubstr("INVALID_ARGUMENT"));
+  EXPECT_THAT(cli.output, HasSubstr("buffers[0].uri: names an external file"));
+  // Nothing stored, nothing listed, and the server still verifies.
+  EXPECT_EQ(folder_digest(dir / "models"), files_before);
+  v1::ListModelsResponse after;
+  ASSERT_TRUE(call_list(*stub, &after).ok());
+  EXPECT_EQ(after.DebugString(), before.DebugString());
+  v1::VerifyResponse res;
+  ASSERT_TRUE(call_verify(*stub, demo_request("none"), &res).ok());
+  EXPECT_EQ(res.verifications_size(), 11);
+  EXPECT_EQ(srv->stop(), 0) << srv->log();
+  fs::remove_all(dir);
+}
+
+TEST(ServiceSecurity, ModelsFolderFilesThatNameFilesOutsideItAreSkippedAndTheOthersLoad) {
+  // A models folder on disk: a .gltf may use files beside it, never ../secret.bin, /etc/passwd, a symlink out of
+  // the folder or a FIFO (which would block the server's start). Each is skipped with a clear message.
+  const fs::path dir = temp_dir("svc_models_uri");
+  fs::create_directories(dir / "models");
+  for (const auto& e : fs::directory_iterator(kDemo + "/models")) fs::copy_file(e.path(), dir / "models" / e.path().filename());
+  const std::string box = std::string(HVS_SHARED_DATA) + "/gltf_samples/BoxTextured/glTF/";
+  const std::string gltf = read_text(box + "BoxTextured.gltf");
+  for (const char* f : {"BoxTextured0.bin", "CesiumLogoFlat.png"}) {
+    fs::copy_file(box + f, dir / "models" / f);
+    fs::copy_file(box + f, dir / f);  // the same files outside the folder: a refusal is the rule's, not a missing file
+  }
+  auto with_buffer = [&](const std::string& name, const std::string& uri) {
+    std::string text = gltf;
+    const std::string from = "\"BoxTextured0.bin\"";
+    text.replace(text.find(from), from.size(), "\"" + uri + "\"");
+    std::ofstream(dir / "models" / name) << text;
+  };
+  with_buffer("obj_000010.gltf", "BoxTextured0.bin");  // beside it: loads
+  with_buffer("obj_000011.gltf", "../BoxTextured0.bin");
+  with_buffer("obj_000012.gltf", fs::canonical(dir).string() + "/BoxTextured0.bin");
+  with_buffer("obj_000013.gltf", "/etc/passwd");
+  fs::create_symlink(dir / "BoxTextured0.bin", dir / "models" / "out.bin");
+  with_buffer("obj_000014.gltf", "out.bin");
+  ASSERT_EQ(::mkfifo((dir / "models" / "fifo.bin").c_str(), 0600), 0);
+  with_buffer("obj_000015.gltf", "fifo.bin");
+  auto store = ModelStore::open((dir / "models").string());
+  ASSERT_TRUE(store.ok()) << store.message();
+  std::vector<int> ids;
+  for (const auto& [id, m] : (*store)->current()->models) ids.push_back(id);
+  EXPECT_EQ(ids, (std::vector<int>{1, 2, 3, 4, 10}));
+  const std::vector<std::string>& errors = (*store)->load_errors();
+  ASSERT_EQ(errors.size(), 5u);
+  EXPECT_THAT(errors[0], HasSubstr("obj_000011.gltf: buffers[0].uri: '../BoxTextured0.bin' leads out of the model's folder"));
+  EXPECT_THAT(errors[1], HasSubstr("obj_000012.gltf: buffers[0].uri: '" + fs::canonical(dir).string() +
+                                   "/BoxTextured0.bin' is an absolute path"));
+  EXPECT_THAT(errors[2], HasSubstr("obj_000013.gltf: buffers[0].uri: '/etc/passwd' is an absolute path"));
+  EXPECT_THAT(errors[3], HasSubstr("obj_000014.gltf: buffers[0].uri: 'out.bin' leads out of the model's folder "
+                                   "(through a symbolic link)"));
+  EXPECT_THAT(errors[4], HasSubstr("obj_000015.gltf: buffers[0].uri: 'fifo.bin' is not a regular file"));
+  // `hvs serve` on the same folder starts, says which were skipped, and serves the others.
+  auto srv = ServerProcess::start("--models " + (dir / "models").string() + " --backend cpu --access-log ''", dir, "muri");
+  ASSERT_TRUE(srv->serving()) << srv->log();
+  v1::ListModelsResponse list;
+  ASSERT_TRUE(call_list(*stub_for(srv->address()), &list).ok());
+  EXPECT_EQ(list.models_size(), 5);
+  EXPECT_EQ(srv->stop(), 0) << srv->log();
+  EXPECT_THAT(srv->log(), HasSubstr("model skipped: " + (dir / "models").string() + "/obj_000011.gltf: buffers[0].uri"));
+  fs::remove_all(dir);
+}
 
 TEST(ServiceSecurity, TokenAndTls) {
   const fs::path dir = temp_dir("svc_sec");

@@ -156,6 +156,34 @@ TEST_F(WebView, StateFilesAndBadRequests) {
   EXPECT_EQ(json::parse(http(web_, "GET", "/api/state").body)["frame"]["frame_id"], "demo");
 }
 
+TEST_F(WebView, UploadsMustBeSelfContainedAndRoutesStayInTheirFolders) {
+  // Issue 16 through the web view: POST /api/models/<id> goes through the same self-contained load as UploadModel.
+  start();
+  const std::vector<std::string> files_before = folder_digest(dir_ / "models");
+  const std::string state_before = json::parse(http(web_, "GET", "/api/state").body)["models"].dump();
+  const std::string models = fs::canonical(dir_ / "models").string();
+  for (const std::string& uri : {std::string("../../../../../../etc/passwd"), std::string("/etc/passwd"),
+                                 std::string("obj_000001.glb"), std::string("%2e%2e/%2e%2e/etc/passwd")}) {
+    HttpReply r = http(web_, "POST", "/api/models/77", glb_with_external_buffer(uri, fs::file_size("/etc/passwd")));
+    EXPECT_EQ(r.status, 400) << r.body;
+    EXPECT_THAT(r.body, HasSubstr("buffers[0].uri: names an external file")) << r.body;
+    for (const std::string& server_path : {std::string("/etc"), models, dir_.string()})
+      EXPECT_THAT(r.body, ::testing::Not(HasSubstr(server_path))) << r.body;
+  }
+  EXPECT_EQ(folder_digest(dir_ / "models"), files_before);
+  EXPECT_EQ(json::parse(http(web_, "GET", "/api/state").body)["models"].dump(), state_before);
+  EXPECT_EQ(http(web_, "GET", "/api/models/obj_000077.glb").status, 404);
+  // Routes that name files: the page's folder and three.js only, plain segments, never a way out.
+  for (const char* target : {"/web/../../../../etc/passwd", "/web/%2e%2e/%2e%2e/etc/passwd", "/three//etc/passwd",
+                             "/three/build/../../../../etc/passwd", "/web/./index.html", "/api/frames/../../etc/passwd",
+                             "/api/frames/f1/../../../etc/passwd", "/api/models/..%2f..%2fobj_000001.glb"}) {
+    HttpReply r = http(web_, "GET", target);
+    EXPECT_EQ(r.status, 404) << target << ": " << r.body;
+    EXPECT_THAT(r.body, ::testing::Not(HasSubstr("root:"))) << target;
+  }
+  verify_demo();  // still serving
+}
+
 TEST_F(WebView, EventsAfterEveryFrame) {
   start();
   // An event stream, read on a thread while two frames are verified.
