@@ -17,20 +17,21 @@
 #include <sstream>
 
 #include "app/commands.hpp"
-#include "app/recognizer.hpp"
-#include "app/dataset_models.hpp"
-#include "app/engine.hpp"
-#include "app/scene_export.hpp"
+#include "pipeline/recognize.hpp"
+#include "pipeline/dataset_models.hpp"
+#include "pipeline/engine.hpp"
+#include "pipeline/scene_export.hpp"
 #include "core/glb_writer.hpp"
-#include "app/overlays.hpp"
+#include "pipeline/pictures.hpp"
 #include "app/progress.hpp"
-#include "app/verify_report.hpp"
+#include "pipeline/report.hpp"
 #include "verify/sites.hpp"
 
 namespace fs = std::filesystem;
 using nlohmann::json;
 
 namespace hvs::app {
+using namespace hvs::pipeline;
 namespace {
 
 /// "1,3,4" -> {1, 3, 4}.

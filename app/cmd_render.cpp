@@ -8,7 +8,7 @@
 #include <memory>
 
 #include "app/commands.hpp"
-#include "app/dataset_models.hpp"
+#include "pipeline/dataset_models.hpp"
 #include "app/progress.hpp"
 #include "render/cpu_renderer.hpp"
 #include "render/gpu_renderer.hpp"
@@ -16,6 +16,7 @@
 namespace fs = std::filesystem;
 
 namespace hvs::app {
+using namespace hvs::pipeline;
 namespace {
 
 /// Depth as a colour picture: turbo colormap over the covered range, black where empty.

@@ -5,13 +5,14 @@
 #include <set>
 
 #include "app/commands.hpp"
-#include "app/dataset_models.hpp"
+#include "pipeline/dataset_models.hpp"
 #include "app/synth.hpp"
 #include "render/cpu_renderer.hpp"
 
 namespace fs = std::filesystem;
 
 namespace hvs::app {
+using namespace hvs::pipeline;
 
 int run_synth(const SynthCommandArgs& args) {
   auto dataset = open_bop_dataset(args.dataset);

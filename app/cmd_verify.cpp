@@ -10,18 +10,19 @@
 #include <set>
 
 #include "app/commands.hpp"
-#include "app/dataset_models.hpp"
-#include "app/engine.hpp"
-#include "app/overlays.hpp"
+#include "pipeline/dataset_models.hpp"
+#include "pipeline/engine.hpp"
+#include "pipeline/pictures.hpp"
 #include "app/progress.hpp"
-#include "app/scene_export.hpp"
-#include "app/verify_report.hpp"
+#include "pipeline/scene_export.hpp"
+#include "pipeline/report.hpp"
 #include "core/glb_writer.hpp"
 #include "verify/sites.hpp"
 
 namespace fs = std::filesystem;
 
 namespace hvs::app {
+using namespace hvs::pipeline;
 namespace {
 
 /// One image's verdicts as a table on stdout, best first.

@@ -2,7 +2,6 @@
 #include <CLI/CLI.hpp>
 
 #include "app/commands.hpp"
-#include "server/commands.hpp"
 
 int main(int argc, char** argv) {
   CLI::App app{"hvs - rendering-centric hypothesis verification for 3D object recognition"};
@@ -86,7 +85,7 @@ int main(int argc, char** argv) {
 
   auto* d = app.add_subcommand("devices", "list the Vulkan devices and the one hvs selects");
 
-  hvs::server::ServeCommandArgs serve;
+  hvs::app::ServeCommandArgs serve;
   auto* sv = app.add_subcommand("serve", "the verification service (gRPC): Verify, VerifyStream, ScorePose, "
                                           "ScanStream, UploadModel, ListModels; health, reflection, metrics");
   sv->add_option("--listen", serve.listen, "host:port to serve gRPC on (port 0: any free port)");
@@ -119,7 +118,7 @@ int main(int argc, char** argv) {
   sv->add_option("--web-dir", serve.web_dir, "the page's files (default: server/web of the source tree)");
   sv->add_option("--three-dir", serve.three_dir, "three.js from npm (default: the source tree's .cache/node)");
 
-  hvs::server::ClientCommandArgs client;
+  hvs::app::ClientCommandArgs client;
   auto* cl = app.add_subcommand("client", "call a running `hvs serve`: verify, stream, score, upload, models");
   cl->add_option("action", client.action, "verify | stream | score | upload | models")
       ->required()
@@ -155,7 +154,7 @@ int main(int argc, char** argv) {
   if (g->parsed()) return hvs::app::run_recognize(recognize);
   if (s->parsed()) return hvs::app::run_synth(synth);
   if (d->parsed()) return hvs::app::run_devices();
-  if (sv->parsed()) return hvs::server::run_serve(serve);
-  if (cl->parsed()) return hvs::server::run_client(client);
+  if (sv->parsed()) return hvs::app::run_serve(serve);
+  if (cl->parsed()) return hvs::app::run_client(client);
   return 2;
 }

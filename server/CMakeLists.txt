@@ -19,13 +19,11 @@ add_library(hvs::http ALIAS hvs_http)
 
 
 find_package(OpenSSL REQUIRED)
-add_library(hvs_server STATIC model_store.cpp scheduler.cpp service.cpp client.cpp web_view.cpp cmd_serve.cpp
-  cmd_client.cpp)
-# Where `hvs serve --web` finds its page and three.js by default (--web-dir / --three-dir override them).
-target_compile_definitions(hvs_server PRIVATE HVS_WEB_DIR="${PROJECT_SOURCE_DIR}/server/web"
-  HVS_THREE_DIR="${PROJECT_SOURCE_DIR}/.cache/node/node_modules/three")
+# hvs_server: the transport -- service, scheduler, model store, web view, client helpers. The commands that run
+# them (`hvs serve`, `hvs client`) are app/'s.
+add_library(hvs_server STATIC model_store.cpp scheduler.cpp service.cpp client.cpp web_view.cpp)
 target_include_directories(hvs_server PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(hvs_server
-  PUBLIC hvs_convert hvs::proto hvs::http hvs_app_common gRPC::grpc++
-  PRIVATE hvs::warnings hvs::match gRPC::grpc++_reflection OpenSSL::Crypto nlohmann_json::nlohmann_json)
+  PUBLIC hvs_convert hvs::proto hvs::http hvs::pipeline gRPC::grpc++
+  PRIVATE hvs::warnings hvs::match OpenSSL::Crypto nlohmann_json::nlohmann_json)
 add_library(hvs::server ALIAS hvs_server)

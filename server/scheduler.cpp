@@ -3,7 +3,7 @@
 #include <algorithm>
 #include <cstring>
 
-#include "app/engine.hpp"
+#include "pipeline/engine.hpp"
 
 namespace hvs::server {
 
@@ -44,7 +44,7 @@ uint64_t frame_hash(const Frame& f) {
 
 struct Scheduler::EngineState {
   std::shared_ptr<const ModelSet> models;
-  app::Engine engine;
+  pipeline::Engine engine;
 };
 
 namespace {
@@ -87,7 +87,7 @@ Status Scheduler::ensure_engine() {
   auto models = store_->current();
   if (engine_ && engine_->models == models) return {};
   VerifyParams vp;
-  auto e = app::make_engine(params_.backend, params_.device, models->library, vp);
+  auto e = pipeline::make_engine(params_.backend, params_.device, models->library, vp);
   if (!e) return e.error();
   auto state = std::make_unique<EngineState>();
   state->models = std::move(models);
@@ -126,7 +126,7 @@ std::future<JobOutcome> Scheduler::submit(Job job) {
   return f;
 }
 
-std::future<Status> Scheduler::post(std::function<Status(app::Engine&, const ModelSet&)> task) {
+std::future<Status> Scheduler::post(std::function<Status(pipeline::Engine&, const ModelSet&)> task) {
   auto t = std::make_unique<Task>();
   t->fn = std::move(task);
   std::future<Status> f = t->done.get_future();

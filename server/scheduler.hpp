@@ -20,7 +20,7 @@
 #include "server/model_store.hpp"
 #include "verify/verifier.hpp"
 
-namespace hvs::app {
+namespace hvs::pipeline {
 struct Engine;
 }
 
@@ -81,7 +81,7 @@ class Scheduler {
   /// Runs `task` on the worker, between batches, with the device engine and the model set it was built for
   /// (pictures for the web view: the renderer lives there). The future holds the task's status; Unavailable
   /// while draining.
-  std::future<Status> post(std::function<Status(app::Engine&, const ModelSet&)> task);
+  std::future<Status> post(std::function<Status(pipeline::Engine&, const ModelSet&)> task);
 
   /// Stops taking jobs; the worker finishes those queued, then stops. Idempotent.
   void drain();
@@ -110,7 +110,7 @@ class Scheduler {
   std::condition_variable cv_;
   std::deque<std::unique_ptr<Pending>> queue_;
   struct Task {
-    std::function<Status(app::Engine&, const ModelSet&)> fn;
+    std::function<Status(pipeline::Engine&, const ModelSet&)> fn;
     std::promise<Status> done;
   };
   std::deque<std::unique_ptr<Task>> tasks_;

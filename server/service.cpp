@@ -9,7 +9,7 @@
 #include <optional>
 #include <thread>
 
-#include "app/scene_export.hpp"
+#include "pipeline/scene_export.hpp"
 #include "match/cluster.hpp"
 #include "match/world_segmentation.hpp"
 
@@ -208,7 +208,7 @@ void VerifierService::fill(const VerifyInput& in, JobOutput& out, v1::VerifyResp
   t->set_batch_requests(out.batch_requests);
   t->set_batch_hypotheses(out.batch_hypotheses);
   if (in.options.return_scene_glb) {
-    std::vector<app::ExportObject> objects;
+    std::vector<pipeline::ExportObject> objects;
     for (const HypothesisResult& r : out.results) {
       if (!r.verdict.accepted) continue;
       const StoredModel* m = out.models->find(r.hypothesis.model_id);
@@ -222,7 +222,7 @@ void VerifierService::fill(const VerifyInput& in, JobOutput& out, v1::VerifyResp
     }
     json sx = {{"frame_id", in.frame_id}, {"request_id", in.request_id}, {"accepted", objects.size()}};
     if (scene) sx["scene_score"] = out.scene->search.score;
-    if (auto bytes = app::encode_scene_glb(in.frame, objects, sx)) res->set_scene_glb(bytes->data(), bytes->size());
+    if (auto bytes = pipeline::encode_scene_glb(in.frame, objects, sx)) res->set_scene_glb(bytes->data(), bytes->size());
   }
 }
 

@@ -10,9 +10,9 @@
 #include <nlohmann/json.hpp>
 #include <sstream>
 
-#include "app/engine.hpp"
-#include "app/overlays.hpp"
-#include "app/scene_export.hpp"
+#include "pipeline/engine.hpp"
+#include "pipeline/pictures.hpp"
+#include "pipeline/scene_export.hpp"
 #include "core/loader_util.hpp"
 
 namespace fs = std::filesystem;
@@ -361,7 +361,7 @@ HttpResponse WebView::model_glb(const std::string& class_id) {
   if (m->glb) {
     bytes = *m->glb;
   } else {
-    auto b = app::encode_model_glb(m->model);
+    auto b = pipeline::encode_model_glb(m->model);
     if (!b) return error(500, b.message());
     bytes.assign(b->begin(), b->end());
   }
@@ -384,7 +384,7 @@ HttpResponse WebView::frame_file(const std::string& key, const std::string& file
   std::lock_guard lock(rec->m);
   if (file == "scene.glb") {
     if (rec->glb.empty()) {
-      std::vector<app::ExportObject> objects;
+      std::vector<pipeline::ExportObject> objects;
       for (size_t rank = 0; rank < rec->output.results.size(); ++rank) {
         const HypothesisResult& r = rec->output.results[rank];
         const StoredModel* m = rec->output.models->find(r.hypothesis.model_id);
@@ -397,7 +397,7 @@ HttpResponse WebView::frame_file(const std::string& key, const std::string& file
       }
       json sx = {{"frame_id", rec->input.frame_id}, {"accepted", objects.size()}};
       if (rec->output.scene) sx["scene_score"] = rec->output.scene->search.score;
-      auto bytes = app::encode_scene_glb(rec->input.frame, objects, sx);
+      auto bytes = pipeline::encode_scene_glb(rec->input.frame, objects, sx);
       if (!bytes) return error(500, "scene.glb: " + bytes.message());
       rec->glb.assign(bytes->begin(), bytes->end());
     }
@@ -409,12 +409,12 @@ HttpResponse WebView::frame_file(const std::string& key, const std::string& file
       std::error_code ec;
       fs::create_directories(dir, ec);
       const std::string base = (dir / rec->key).string();
-      auto done = scheduler_->post([&](app::Engine& engine, const ModelSet&) -> Status {
+      auto done = scheduler_->post([&](pipeline::Engine& engine, const ModelSet&) -> Status {
         std::vector<Hypothesis> hyps;
         for (const WireHypothesis& h : rec->input.hypotheses) hyps.push_back(h.hypothesis);
         VerifyParams vp;
         vp.pixel_stride = rec->input.options.pixel_stride;
-        auto files = app::write_verification_pictures(*engine.renderer, base, rec->input.frame, hyps,
+        auto files = pipeline::write_verification_pictures(*engine.renderer, base, rec->input.frame, hyps,
                                                       rec->output.results, vp);
         if (!files) return files.error();
         return {};

@@ -7,8 +7,8 @@ hvs_add_test(test_cli_verify SOURCES app/test_cli_verify.cpp
 add_dependencies(test_cli_verify hvs)
 target_compile_definitions(test_cli_verify PRIVATE HVS_CLI="$<TARGET_FILE:hvs>")
 # The verified scene as .glb: Khronos validator (node, scripts/setup.sh installs it) and read-back poses.
-hvs_add_test(test_scene_export SOURCES app/test_scene_export.cpp ${PROJECT_SOURCE_DIR}/app/scene_export.cpp
-  LIBS GTest::gmock hvs::core nlohmann_json::nlohmann_json opencv_core opencv_imgproc opencv_imgcodecs)
+hvs_add_test(test_scene_export SOURCES app/test_scene_export.cpp
+  LIBS GTest::gmock hvs::pipeline nlohmann_json::nlohmann_json opencv_core opencv_imgproc opencv_imgcodecs)
 add_dependencies(test_scene_export hvs)
 target_compile_definitions(test_scene_export PRIVATE HVS_CLI="$<TARGET_FILE:hvs>")
 hvs_add_test(test_cli_recognize SOURCES app/test_cli_recognize.cpp

@@ -8,7 +8,7 @@
 
 #include <fstream>
 
-#include "app/scene_export.hpp"
+#include "pipeline/scene_export.hpp"
 #include "core/glb_writer.hpp"
 #include "core/bop.hpp"
 #include "core/model_io.hpp"
@@ -60,7 +60,7 @@ TEST(SceneExport, DemoSceneIsValidGltfAndReadsBackWithTheSamePoses) {
     const int line = extras.at("hvs").at("line");
     const int obj = extras.at("hvs").at("obj_id");
     EXPECT_GT(extras.at("hvs").at("marginal").get<double>(), 0);
-    const Pose back = app::pose_from_exported(n.global);
+    const Pose back = pipeline::pose_from_exported(n.global);
     bool found = false;
     for (const BopResultRow& row : csv->rows) {
       if (row.line != line) continue;
@@ -95,11 +95,11 @@ TEST(SceneExport, RealYcbvScansWithVertexColoursAreValidAndRoundTrip) {
     ASSERT_TRUE(m.ok()) << m.message();
     models.push_back(std::move(*m));
   }
-  std::vector<app::ExportObject> objects;
+  std::vector<pipeline::ExportObject> objects;
   for (size_t i = 0; i < models.size(); ++i)
     objects.push_back({&models[i], gt->at(2)[i].T_cam_model, "obj_" + std::to_string(models[i].id),
                        json{{"obj_id", models[i].id}}});
-  auto bytes = app::encode_scene_glb(*frame, objects, json{{"note", "ground truth"}});
+  auto bytes = pipeline::encode_scene_glb(*frame, objects, json{{"note", "ground truth"}});
   ASSERT_TRUE(bytes.ok()) << bytes.message();
   const auto dir = temp_dir("export_ycbv");
   const std::string file = (dir / "ycbv.glb").string();
@@ -111,7 +111,7 @@ TEST(SceneExport, RealYcbvScansWithVertexColoursAreValidAndRoundTrip) {
   for (const GltfNodeInfo& n : *nodes)
     for (size_t i = 0; i < objects.size(); ++i)
       if (n.name == objects[i].name) {
-        const Pose back = app::pose_from_exported(n.global);
+        const Pose back = pipeline::pose_from_exported(n.global);
         EXPECT_LT((back.R - objects[i].T_cam_model.R).norm(), 1e-9);
         EXPECT_LT((back.t - objects[i].T_cam_model.t).norm(), 1e-9);
         ++matched;
@@ -119,9 +119,9 @@ TEST(SceneExport, RealYcbvScansWithVertexColoursAreValidAndRoundTrip) {
   EXPECT_EQ(matched, 4);
   // Without the observed points the scene is a plain mesh file: hvs's model loader flattens it into one model
   // holding every object's triangles.
-  app::SceneExportParams no_points;
+  pipeline::SceneExportParams no_points;
   no_points.points = false;
-  auto meshes_only = app::encode_scene_glb(*frame, objects, nullptr, no_points);
+  auto meshes_only = pipeline::encode_scene_glb(*frame, objects, nullptr, no_points);
   ASSERT_TRUE(meshes_only.ok());
   ASSERT_TRUE(write_file_bytes(file, *meshes_only).ok());
   expect_valid(file);
@@ -140,11 +140,11 @@ TEST(SceneExport, BadInputIsAClearError) {
   m.name = "broken";
   Pose nan_pose;
   nan_pose.t.x() = std::nan("");
-  auto r = app::encode_scene_glb(frame, {{&m, nan_pose, "obj_1_line_7", nullptr}}, nullptr);
+  auto r = pipeline::encode_scene_glb(frame, {{&m, nan_pose, "obj_1_line_7", nullptr}}, nullptr);
   ASSERT_FALSE(r.ok());
   EXPECT_THAT(r.message(), ::testing::HasSubstr("obj_1_line_7"));
   EXPECT_THAT(r.message(), ::testing::HasSubstr("non-finite"));
-  auto none = app::encode_scene_glb(frame, {{nullptr, Pose{}, "x", nullptr}}, nullptr);
+  auto none = pipeline::encode_scene_glb(frame, {{nullptr, Pose{}, "x", nullptr}}, nullptr);
   EXPECT_FALSE(none.ok());
   // an export folder that cannot be created: the image is still verified, the problem reported, exit code 1
   const auto dir = temp_dir("export_bad");

@@ -1,4 +1,4 @@
-#include "app/verify_report.hpp"
+#include "pipeline/report.hpp"
 
 #include <nlohmann/json.hpp>
 
@@ -7,7 +7,7 @@
 #include <cstdlib>
 #include <fstream>
 
-namespace hvs::app {
+namespace hvs::pipeline {
 namespace {
 using nlohmann::json;
 
@@ -239,4 +239,4 @@ Status write_report(const std::string& path, const RunReport& r) {
   return write_json(path, doc);
 }
 
-}  // namespace hvs::app
+}  // namespace hvs::pipeline

@@ -17,7 +17,7 @@
 #include "core/model.hpp"
 #include "core/pose.hpp"
 
-namespace hvs::app {
+namespace hvs::pipeline {
 
 struct ExportObject {
   const Model* model = nullptr;
@@ -41,4 +41,4 @@ Result<std::vector<uint8_t>> encode_model_glb(const Model& model);
 /// T_cam_model of a node read back from an exported file: diag(1, -1, -1) * global.
 Pose pose_from_exported(const Eigen::Matrix4d& global);
 
-}  // namespace hvs::app
+}  // namespace hvs::pipeline

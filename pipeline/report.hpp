@@ -8,7 +8,7 @@
 
 #include "verify/verifier.hpp"
 
-namespace hvs::app {
+namespace hvs::pipeline {
 
 /// One row of the hypotheses CSV that named a valid pose: verified, or the reason it could not be.
 struct HypothesisRecord {
@@ -83,4 +83,4 @@ nlohmann::json verify_params_json(const VerifyParams& params);  ///< `params`
 nlohmann::json scene_params_json(const SceneParams& scene, const SearchParams& search);  ///< `scene_params`
 Status write_json(const std::string& path, const nlohmann::json& doc);  ///< indented, with a final newline
 
-}  // namespace hvs::app
+}  // namespace hvs::pipeline

@@ -7,7 +7,7 @@
 #include "core/bop.hpp"
 #include "render/render_model.hpp"
 
-namespace hvs::app {
+namespace hvs::pipeline {
 
 struct LoadedModels {
   std::map<int, Model> models;
@@ -24,4 +24,4 @@ std::set<int> dataset_model_ids(const BopDataset& dataset);
 /// Size of the images of (scene, im): from the depth or rgb image, else ROOT/camera.json.
 Result<std::pair<int, int>> image_size(const BopDataset& dataset, int scene_id, int im_id);
 
-}  // namespace hvs::app
+}  // namespace hvs::pipeline

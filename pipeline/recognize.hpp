@@ -11,7 +11,7 @@
 #include <string>
 #include <vector>
 
-#include "app/verify_report.hpp"
+#include "pipeline/report.hpp"
 #include "core/frame.hpp"
 #include "core/model.hpp"
 #include "core/pose.hpp"
@@ -26,7 +26,7 @@
 #include "render/renderer.hpp"
 #include "verify/verifier.hpp"
 
-namespace hvs::app {
+namespace hvs::pipeline {
 
 constexpr int kWorldModelId = 1 << 30;  // the known world in the render library; never a BOP obj_id
 
@@ -159,4 +159,4 @@ void generate_candidates(RecognizedImage& im, std::map<int, MatchModel>& models,
 Status add_unexplained_segments(RecognizedImage& im, const std::vector<HypothesisResult>& results,
                                 const std::map<int, MatchModel>& models, int width, const RecognizeParams& p);
 
-}  // namespace hvs::app
+}  // namespace hvs::pipeline

@@ -1,4 +1,4 @@
-#include "app/dataset_models.hpp"
+#include "pipeline/dataset_models.hpp"
 
 #include <nlohmann/json.hpp>
 #include <opencv2/imgcodecs.hpp>
@@ -9,7 +9,7 @@
 
 namespace fs = std::filesystem;
 
-namespace hvs::app {
+namespace hvs::pipeline {
 
 LoadedModels load_dataset_models(const BopDataset& dataset, const std::set<int>& obj_ids) {
   LoadedModels out;
@@ -77,4 +77,4 @@ Result<std::pair<int, int>> image_size(const BopDataset& dataset, int scene_id, 
                " unknown: no depth/ or rgb/ image and no " + cam.string()};
 }
 
-}  // namespace hvs::app
+}  // namespace hvs::pipeline

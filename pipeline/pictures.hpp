@@ -9,7 +9,7 @@
 #include "render/renderer.hpp"
 #include "verify/verifier.hpp"
 
-namespace hvs::app {
+namespace hvs::pipeline {
 
 /// One hypothesis as the overlay shows it.
 struct OverlayItem {
@@ -42,4 +42,4 @@ Result<std::vector<std::string>> write_verification_pictures(Renderer& renderer,
                                                              const std::vector<HypothesisResult>& results,
                                                              const VerifyParams& params);
 
-}  // namespace hvs::app
+}  // namespace hvs::pipeline

@@ -9,7 +9,7 @@
 #include "render/vk_context.hpp"
 #include "verify/verifier.hpp"
 
-namespace hvs::app {
+namespace hvs::pipeline {
 
 using Clock = std::chrono::steady_clock;
 inline double seconds_since(Clock::time_point t) { return std::chrono::duration<double>(Clock::now() - t).count(); }
@@ -30,4 +30,4 @@ struct Engine {
 Result<Engine> make_engine(const std::string& backend, const std::string& device, const RenderModelLibrary& library,
                            const VerifyParams& params);
 
-}  // namespace hvs::app
+}  // namespace hvs::pipeline

@@ -15,13 +15,14 @@
 #include "core/bop.hpp"
 #include "core/loader_util.hpp"
 #include "server/client.hpp"
-#include "server/commands.hpp"
+#include "app/commands.hpp"
 #include "server/convert.hpp"
 #include "server/model_store.hpp"
 
 namespace fs = std::filesystem;
 
-namespace hvs::server {
+namespace hvs::app {
+using namespace hvs::server;
 namespace {
 
 using Clock = std::chrono::steady_clock;
@@ -379,4 +380,4 @@ int run_client(const ClientCommandArgs& a) {
   return 2;
 }
 
-}  // namespace hvs::server
+}  // namespace hvs::app

@@ -1,4 +1,4 @@
-#include "app/overlays.hpp"
+#include "pipeline/pictures.hpp"
 
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
@@ -7,7 +7,7 @@
 #include <cmath>
 #include <cstdio>
 
-namespace hvs::app {
+namespace hvs::pipeline {
 namespace {
 
 // BGR colours.
@@ -332,4 +332,4 @@ Result<std::vector<std::string>> write_verification_pictures(Renderer& renderer,
   return std::vector<std::string>{overlay, depth_error};
 }
 
-}  // namespace hvs::app
+}  // namespace hvs::pipeline

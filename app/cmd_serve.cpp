@@ -14,13 +14,14 @@
 #include <thread>
 
 #include "core/loader_util.hpp"
-#include "server/commands.hpp"
+#include "app/commands.hpp"
 #include "server/http_server.hpp"
 #include "hvs/v1/verifier.pb.h"
 #include "server/service.hpp"
 #include "server/web_view.hpp"
 
-namespace hvs::server {
+namespace hvs::app {
+using namespace hvs::server;
 namespace {
 
 Result<std::string> read_text(const std::string& path, const char* what) {
@@ -260,4 +261,4 @@ int run_serve(const ServeCommandArgs& a) {
   return 0;
 }
 
-}  // namespace hvs::server
+}  // namespace hvs::app

@@ -1,4 +1,4 @@
-#include "app/engine.hpp"
+#include "pipeline/engine.hpp"
 
 #include <cstdio>
 
@@ -6,7 +6,7 @@
 #include "render/gpu_renderer.hpp"
 #include "verify/gpu_backend.hpp"
 
-namespace hvs::app {
+namespace hvs::pipeline {
 
 std::string image_stem(int scene_id, int im_id) {
   char buf[32];
@@ -38,4 +38,4 @@ Result<Engine> make_engine(const std::string& backend, const std::string& device
   return e;
 }
 
-}  // namespace hvs::app
+}  // namespace hvs::pipeline

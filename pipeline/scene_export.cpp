@@ -1,4 +1,4 @@
-#include "app/scene_export.hpp"
+#include "pipeline/scene_export.hpp"
 
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
@@ -9,7 +9,7 @@
 
 #include "core/glb_writer.hpp"
 
-namespace hvs::app {
+namespace hvs::pipeline {
 namespace {
 
 Eigen::Matrix4d flip() {
@@ -163,4 +163,4 @@ Result<std::vector<uint8_t>> encode_model_glb(const Model& model) {
   return encode_glb(d);
 }
 
-}  // namespace hvs::app
+}  // namespace hvs::pipeline

@@ -1,4 +1,4 @@
-#include "app/recognizer.hpp"
+#include "pipeline/recognize.hpp"
 
 #include <Eigen/Geometry>
 
@@ -10,7 +10,7 @@
 #include "core/bop.hpp"
 #include "core/parallel.hpp"
 
-namespace hvs::app {
+namespace hvs::pipeline {
 
 Eigen::Vector3d centroid_of(const std::vector<Eigen::Vector3f>& pts) {
   Eigen::Vector3d c = Eigen::Vector3d::Zero();
@@ -384,4 +384,4 @@ Status add_unexplained_segments(RecognizedImage& im, const std::vector<Hypothesi
   return {};
 }
 
-}  // namespace hvs::app
+}  // namespace hvs::pipeline
