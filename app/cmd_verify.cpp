@@ -56,7 +56,7 @@ int run_verify(const VerifyCommandArgs& args) {
   report.dataset = args.dataset;
   report.hypotheses_csv = args.hypotheses;
   report.results_csv = args.out;
-  report.backend = args.backend;
+  report.backend = backend_name(args.backend);
   int failures = 0;
   auto problem = [&](ReportError e) {
     std::fprintf(stderr, "hvs verify: %s\n", e.message.c_str());
@@ -241,20 +241,16 @@ int run_verify(const VerifyCommandArgs& args) {
       accepted_rows.push_back(row);
     }
     if (!args.export_glb.empty()) {
-      std::vector<ExportObject> objects;
-      for (const HypothesisResult& r : *results) {
-        if (!r.verdict.accepted) continue;
-        auto m = model_of.find(r.hypothesis.model_id);
-        if (m == model_of.end()) continue;
-        nlohmann::json ex = {{"line", line_of[r.index]},          {"obj_id", r.hypothesis.model_id},
-                             {"verdict", "accepted"},              {"score", r.verdict.score},
-                             {"inlier_fraction", r.verdict.inlier_fraction},
-                             {"conflict_fraction", r.verdict.conflict_fraction}};
-        if (scene_search) ex["marginal"] = r.marginal;
-        objects.push_back({m->second, r.hypothesis.T_cam_model, "obj_" + std::to_string(r.hypothesis.model_id) +
-                                                                    "_line_" + std::to_string(line_of[r.index]),
-                           ex});
-      }
+      ExportNaming naming;
+      naming.key = "line";
+      naming.id = [&](const HypothesisResult& r) { return line_of[r.index]; };
+      const std::vector<ExportObject> objects = accepted_objects(
+          *results,
+          [&](int id) -> const Model* {
+            auto m = model_of.find(id);
+            return m == model_of.end() ? nullptr : m->second;
+          },
+          naming, scene_search);
       nlohmann::json sx = {{"scene_id", im.scene_id}, {"im_id", im.im_id}, {"accepted", objects.size()}};
       if (im.scene) sx["scene_score"] = im.scene->score;
       const std::string path = (fs::path(args.export_glb) / (image_stem(im.scene_id, im.im_id) + "_scene.glb")).string();
@@ -265,11 +261,12 @@ int run_verify(const VerifyCommandArgs& args) {
     }
     if (!args.overlays.empty()) {
       const auto t_overlay = Clock::now();
-      auto files = write_verification_pictures(
-          *engine->renderer, (fs::path(args.overlays) / image_stem(im.scene_id, im.im_id)).string(), *frame, hyps,
-          *results, params);
-      if (files) im.outputs = *files;
-      else problem({args.overlays, 0, im.scene_id, im.im_id, "overlays: " + files.message()});
+      const std::string base = (fs::path(args.overlays) / image_stem(im.scene_id, im.im_id)).string();
+      auto pictures = verification_pictures(*engine->renderer, *frame, hyps, *results, params);
+      Status w = pictures ? write_color_png(base + "_overlay.png", pictures->overlay) : Status(pictures.error());
+      if (w) w = write_color_png(base + "_depth_error.png", pictures->depth_error);
+      if (w) im.outputs = {base + "_overlay.png", base + "_depth_error.png"};
+      else problem({args.overlays, 0, im.scene_id, im.im_id, "overlays: " + w.message()});
       im.overlay_s = seconds_since(t_overlay);
     }
     progress.tick();

@@ -5,6 +5,8 @@
 #include <string>
 #include <vector>
 
+#include "pipeline/backend.hpp"
+
 namespace hvs::app {
 
 struct RenderCommandArgs {
@@ -25,7 +27,7 @@ struct VerifyCommandArgs {
   std::string export_glb;  ///< folder for the verified scenes as .glb (app/scene_export.hpp); empty = none
   int scene = -1;          ///< only this scene_id; -1 = all
   int im_id = -1;          ///< only this im_id; -1 = all
-  std::string backend = "gpu";  ///< gpu (Vulkan) | cpu (reference)
+  pipeline::Backend backend = pipeline::Backend::Gpu;  ///< Vulkan, or the CPU reference
   std::string device;      ///< Vulkan device name substring
   int pixel_stride = 1;    ///< VerifyParams::pixel_stride: score every n-th pixel
   /// Scene search (verify/search.hpp): none = independent verdicts; exhaustive (default, the measured best:
@@ -47,7 +49,7 @@ struct RecognizeCommandArgs {
   std::string export_glb;  ///< folder for the recognised scenes as .glb (app/scene_export.hpp); empty = none
   int scene = -1;          ///< only this scene_id; -1 = all
   int im_id = -1;          ///< only this im_id; -1 = all
-  std::string backend = "gpu";  ///< gpu (Vulkan) | cpu (reference)
+  pipeline::Backend backend = pipeline::Backend::Gpu;  ///< Vulkan, or the CPU reference
   std::string device;      ///< Vulkan device name substring
   std::string models;      ///< obj_ids to look for, "1,3"; empty = every model of the dataset
   bool progress = true;
@@ -75,7 +77,7 @@ struct ServeCommandArgs {
   std::string metrics;                     ///< host:port of the Prometheus /metrics endpoint; empty = none
   std::string access_log = "-";            ///< JSON lines, one per RPC: "-" = stderr, "" = none, else a file
   std::string port_file;                   ///< write the bound gRPC port here once serving
-  std::string backend = "gpu";             ///< gpu | cpu
+  pipeline::Backend backend = pipeline::Backend::Gpu;  ///< Vulkan, or the CPU reference
   std::string device;                      ///< Vulkan device name substring
   int queue = 64;                          ///< SchedulerParams::queue_capacity
   double batch_wait_ms = 2;                ///< SchedulerParams::batch_wait_s, in ms

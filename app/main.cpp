@@ -1,9 +1,13 @@
 // hvs: rendering-centric hypothesis verification. The command line is a thin layer over the modules.
 #include <CLI/CLI.hpp>
 
+#include <map>
+
 #include "app/commands.hpp"
 
 int main(int argc, char** argv) {
+  const CLI::CheckedTransformer kBackends(
+      std::map<std::string, hvs::pipeline::Backend>{{"gpu", hvs::pipeline::Backend::Gpu}, {"cpu", hvs::pipeline::Backend::Cpu}});
   CLI::App app{"hvs - rendering-centric hypothesis verification for 3D object recognition"};
   app.require_subcommand(1);
 
@@ -30,7 +34,7 @@ int main(int argc, char** argv) {
                 "folder for each image's verified scene as glTF binary (accepted objects, camera, observed points)");
   v->add_option("--scene", verify.scene, "only this scene_id")->check(CLI::NonNegativeNumber);
   v->add_option("--im-id", verify.im_id, "only this im_id")->check(CLI::NonNegativeNumber);
-  v->add_option("--backend", verify.backend, "gpu (Vulkan) or cpu (reference)")->check(CLI::IsMember({"gpu", "cpu"}));
+  v->add_option("--backend", verify.backend, "gpu (Vulkan) or cpu (reference)")->transform(kBackends);
   v->add_option("--device", verify.device, "Vulkan device name (substring); default $HVS_VK_DEVICE or the best");
   v->add_option("--pixel-stride", verify.pixel_stride, "score every n-th pixel in u and v (n^2 less work; default 1)")
       ->check(CLI::Range(1, 8));
@@ -65,8 +69,7 @@ int main(int argc, char** argv) {
                 "folder for each image's recognised scene as glTF binary (objects, camera, observed points)");
   g->add_option("--scene", recognize.scene, "only this scene_id")->check(CLI::NonNegativeNumber);
   g->add_option("--im-id", recognize.im_id, "only this im_id")->check(CLI::NonNegativeNumber);
-  g->add_option("--backend", recognize.backend, "gpu (Vulkan) or cpu (reference)")
-      ->check(CLI::IsMember({"gpu", "cpu"}));
+  g->add_option("--backend", recognize.backend, "gpu (Vulkan) or cpu (reference)")->transform(kBackends);
   g->add_option("--device", recognize.device, "Vulkan device name (substring); default $HVS_VK_DEVICE or the best");
   g->add_option("--models", recognize.models, "only these obj_ids, comma-separated (default: every model)");
   g->add_flag("--no-progress", no_progress, "no progress output");
@@ -98,7 +101,7 @@ int main(int argc, char** argv) {
   sv->add_option("--metrics", serve.metrics, "host:port for Prometheus metrics at /metrics (off by default)");
   sv->add_option("--access-log", serve.access_log, "JSON-lines access log: - (stderr, default), a file, or ''");
   sv->add_option("--port-file", serve.port_file, "write the bound gRPC port to this file once serving");
-  sv->add_option("--backend", serve.backend, "gpu (Vulkan) or cpu (reference)")->check(CLI::IsMember({"gpu", "cpu"}));
+  sv->add_option("--backend", serve.backend, "gpu (Vulkan) or cpu (reference)")->transform(kBackends);
   sv->add_option("--device", serve.device, "Vulkan device name (substring); default $HVS_VK_DEVICE or the best");
   sv->add_option("--queue", serve.queue, "requests that may wait for the device; beyond: RESOURCE_EXHAUSTED")
       ->check(CLI::Range(1, 100000));

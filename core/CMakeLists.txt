@@ -5,11 +5,14 @@ add_library(hvs_core
   frame.cpp
   model.cpp
   point_ops.cpp
+  plane.cpp
+  normals.cpp
   gltf_loader.cpp
   gltf_accessor.cpp
   ply_loader.cpp
   pcd_loader.cpp
   model_io.cpp
+  model_files.cpp
   file_access.cpp
   bop_dataset.cpp
   bop_csv.cpp
@@ -27,4 +30,6 @@ target_link_libraries(hvs_core
 # TINYGLTF_IMPLEMENTATION) and link hvs::core to use tinygltf's reader and writer.
 find_path(HVS_STB_INCLUDE_DIR stb_image.h PATH_SUFFIXES stb REQUIRED)
 find_path(HVS_TINYGLTF_INCLUDE_DIR tiny_gltf.h REQUIRED)
+find_path(HVS_NANOFLANN_INCLUDE_DIR nanoflann.hpp REQUIRED)  # core/kdtree.hpp (Debian libnanoflann-dev)
 target_include_directories(hvs_core SYSTEM PRIVATE ${HVS_TINYGLTF_INCLUDE_DIR} ${HVS_STB_INCLUDE_DIR})
+target_include_directories(hvs_core SYSTEM PUBLIC ${HVS_NANOFLANN_INCLUDE_DIR})

@@ -82,6 +82,8 @@ Result<ColorImage> decode_color_image(std::string_view bytes, const std::string&
 /// Writes float metres as a 16-bit PNG in millimetres (value / depth_scale), 0 = empty.
 Status write_depth_png(const std::string& path, const DepthImage& depth, double depth_scale = 1.0);
 Status write_color_png(const std::string& path, const ColorImage& color);
+/// The same as PNG bytes in memory (for a server that sends them).
+Result<std::string> encode_color_png(const ColorImage& color);
 
 /// Loads one frame: camera from scene_camera.json, depth/ and rgb/ images ({im_id:06d}.png, or .jpg for rgb).
 /// Width/height of the camera come from the depth image; a colour image of another size is an error.

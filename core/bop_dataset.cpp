@@ -9,6 +9,7 @@
 
 #include "core/bop.hpp"
 #include "core/loader_util.hpp"
+#include "core/model_files.hpp"
 
 namespace hvs {
 namespace {
@@ -79,7 +80,9 @@ Result<Pose> pose_from(const json& obj, const char* rkey, const char* tkey, cons
 }  // namespace
 
 std::string BopDataset::scene_dir(int scene_id) const { return split_dir() + "/" + id6(scene_id); }
-std::string BopDataset::model_path(int obj_id) const { return root + "/models/obj_" + id6(obj_id) + ".ply"; }
+std::string BopDataset::model_path(int obj_id) const {
+  return root + "/models/" + model_file_name(obj_id, ModelFormat::Ply);
+}
 
 std::vector<int> BopDataset::scene_ids() const {
   std::vector<int> ids;
@@ -274,11 +277,7 @@ Result<Frame> load_bop_frame(const BopDataset& dataset, int scene_id, int im_id)
 }
 
 Result<Model> load_bop_model(const BopDataset& dataset, int obj_id) {
-  ModelLoadOptions o;
-  o.id = obj_id;
-  o.name = "obj_" + id6(obj_id);
-  o.units = LengthUnit::Millimetre;
-  return load_ply(dataset.model_path(obj_id), o);
+  return load_model_file(dataset.model_path(obj_id), obj_id);
 }
 
 }  // namespace hvs

@@ -16,6 +16,15 @@ struct Rgba8 {
   bool operator==(const Rgba8&) const = default;
 };
 
+/// Pixel rectangle: columns [u0, u0 + width), rows [v0, v0 + height). The one rectangle of hvs: render tiles,
+/// segments' bounding boxes, the service's regions of interest.
+struct Rect {
+  int u0 = 0, v0 = 0, width = 0, height = 0;
+  bool empty() const { return width <= 0 || height <= 0; }
+  long area() const { return empty() ? 0 : static_cast<long>(width) * height; }
+  bool operator==(const Rect&) const = default;
+};
+
 template <typename T>
 struct Image {
   int width = 0;

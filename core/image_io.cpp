@@ -231,6 +231,26 @@ Status write_depth_png(const std::string& path, const DepthImage& depth, double 
   return imwrite_checked(path, m);
 }
 
+Result<std::string> encode_color_png(const ColorImage& color) {
+  if (color.width <= 0 || color.height <= 0 || color.data.size() != static_cast<size_t>(color.width) * color.height)
+    return Error{"colour image is empty or its size does not match its pixel data", ErrorCode::InvalidArgument};
+  cv::Mat m(color.height, color.width, CV_8UC3);
+  for (int v = 0; v < color.height; ++v) {
+    cv::Vec3b* row = m.ptr<cv::Vec3b>(v);
+    for (int u = 0; u < color.width; ++u) {
+      const Rgb8 c = color.at(u, v);
+      row[u] = cv::Vec3b(c.b, c.g, c.r);
+    }
+  }
+  std::vector<uchar> out;
+  try {
+    if (!cv::imencode(".png", m, out)) return Error{"the image cannot be encoded as PNG"};
+  } catch (const std::exception& e) {
+    return Error{std::string("the image cannot be encoded as PNG (") + e.what() + ")"};
+  }
+  return std::string(out.begin(), out.end());
+}
+
 Status write_color_png(const std::string& path, const ColorImage& color) {
   if (color.width <= 0 || color.height <= 0 || color.data.size() != static_cast<size_t>(color.width) * color.height)
     return Error{path + ": colour image is empty or its size does not match its pixel data"};

@@ -6,6 +6,7 @@
 #include <limits>
 #include <sstream>
 
+#include "core/normals.hpp"
 #include "core/point_ops.hpp"
 
 namespace hvs {
@@ -194,7 +195,7 @@ Status finalize_model(Model& m, const std::string& what) {
   }
   if (need) {
     std::vector<Eigen::Vector3f> est =
-        m.kind == ModelKind::Mesh ? area_weighted_normals(m) : detail::estimate_point_normals(m.positions);
+        m.kind == ModelKind::Mesh ? area_weighted_normals(m) : estimate_normals(m.positions);
     if (m.normals.empty()) m.normals.assign(n, Eigen::Vector3f::Zero());
     for (size_t i = 0; i < n; ++i) {
       if (m.normals[i].squaredNorm() == 0) m.normals[i] = est[i].squaredNorm() > 0 ? est[i] : Eigen::Vector3f::UnitZ();

@@ -14,10 +14,4 @@ double mean_nearest_neighbour_spacing(const std::vector<Eigen::Vector3f>& points
 /// falling back to 1 % of the bounding-box diagonal (or 1 mm) when the spacing cannot be estimated.
 float estimate_point_radius(const std::vector<Eigen::Vector3f>& points);
 
-/// Unit normals by PCA over the ~k nearest points. Oriented towards `viewpoint` when given, else away
-/// from the centroid. Points without enough neighbours get the direction from the centroid.
-std::vector<Eigen::Vector3f> estimate_point_normals(const std::vector<Eigen::Vector3f>& points,
-                                                    const std::optional<Eigen::Vector3f>& viewpoint = std::nullopt,
-                                                    int k = 12);
-
 }  // namespace hvs::detail

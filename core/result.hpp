@@ -6,9 +6,34 @@
 
 namespace hvs {
 
-/// What went wrong, in words a user can act on (names the file, row or field).
+/// What kind of failure an Error is, so that callers (the service's status codes, exit codes, retries) decide
+/// without reading the message.
+enum class ErrorCode {
+  Internal,           ///< a bug or an unexpected failure of a library (the default)
+  InvalidArgument,    ///< the input is wrong: a malformed file or request, a bad setting, an impossible frame
+  NotFound,           ///< a file, model or world that is not there
+  ResourceExhausted,  ///< a limit: too many pixels, hypotheses, bytes; out of memory
+  DeviceLost,         ///< the GPU (Vulkan device) is gone; retry on another machine
+  Io,                 ///< reading or writing a file failed
+};
+
+/// "internal", "invalid_argument", "not_found", "resource_exhausted", "device_lost", "io".
+inline const char* error_code_name(ErrorCode c) {
+  switch (c) {
+    case ErrorCode::Internal: return "internal";
+    case ErrorCode::InvalidArgument: return "invalid_argument";
+    case ErrorCode::NotFound: return "not_found";
+    case ErrorCode::ResourceExhausted: return "resource_exhausted";
+    case ErrorCode::DeviceLost: return "device_lost";
+    case ErrorCode::Io: return "io";
+  }
+  return "internal";
+}
+
+/// What went wrong, in words a user can act on (names the file, row or field), and its kind.
 struct Error {
   std::string message;
+  ErrorCode code = ErrorCode::Internal;
 };
 
 template <typename T>

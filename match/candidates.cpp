@@ -5,7 +5,7 @@
 #include <cmath>
 #include <numeric>
 
-#include "match/detail/kdtree.hpp"
+#include "core/kdtree.hpp"
 
 namespace hvs::match {
 namespace {
@@ -79,7 +79,7 @@ std::vector<char> unhidden(const std::vector<Eigen::Vector3d>& front, double cel
 }
 
 // Fraction of the model's camera-facing, unhidden sample points with a segment point within `max_d`.
-double coverage(const CandidateModel& m, const detail::KdTree& seg_tree, const Pose& T_cam_model, double max_d,
+double coverage(const CandidateModel& m, const KdTree& seg_tree, const Pose& T_cam_model, double max_d,
                 double occlusion_cells) {
   const auto& mp = m.target.points();
   const auto& mn = m.target.normals();
@@ -267,7 +267,7 @@ Result<Candidate> refine_candidate(const std::vector<Eigen::Vector3f>& segment_p
   if (!r) return r.error();
   Candidate c = to_candidate(m, *r, r->iterations, -1);
   c.model_coverage =
-      coverage(m, detail::KdTree(seg), c.T_cam_model, p.fine_max_correspondence_m, p.coverage_occlusion_cells);
+      coverage(m, KdTree(seg), c.T_cam_model, p.fine_max_correspondence_m, p.coverage_occlusion_cells);
   return c;
 }
 
@@ -312,7 +312,7 @@ Result<std::vector<Candidate>> icp_candidates(const std::vector<Eigen::Vector3f>
     if (!dup) unique.push_back(c);
   }
   if (unique.size() > static_cast<size_t>(p.top_k)) unique.resize(p.top_k);
-  const detail::KdTree seg_tree(seg);
+  const KdTree seg_tree(seg);
   for (auto& c : unique)
     c.model_coverage = coverage(m, seg_tree, c.T_cam_model, p.fine_max_correspondence_m, p.coverage_occlusion_cells);
   return unique;

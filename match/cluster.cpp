@@ -6,7 +6,7 @@
 #include <tuple>
 #include <sstream>
 
-#include "match/detail/kdtree.hpp"
+#include "core/kdtree.hpp"
 #include "match/segment.hpp"
 
 namespace hvs::match {
@@ -51,7 +51,7 @@ float dist2(const Eigen::Vector3f& a, const Eigen::Vector3f& b) {
 /// Region growing over the kD-tree (the reference; also the fallback for coordinates too far out for the grid):
 /// each unvisited point seeds a cluster, its neighbours closer than the tolerance join.
 std::vector<std::vector<int>> grow_regions(const std::vector<Eigen::Vector3f>& points, float tolerance) {
-  detail::KdTree tree(points);
+  KdTree tree(points);
   std::vector<uint8_t> seen(points.size(), 0);
   std::vector<std::vector<int>> out;
   std::vector<std::pair<size_t, float>> nb;

@@ -9,7 +9,8 @@
 #include <sstream>
 #include <unordered_map>
 
-#include "match/detail/kdtree.hpp"
+#include "core/kdtree.hpp"
+#include "core/normals.hpp"
 #include "match/detail/nearest_grid.hpp"
 #include "match/segment.hpp"
 
@@ -17,7 +18,7 @@ namespace hvs::match {
 
 struct IcpTarget::Impl {
   std::vector<Eigen::Vector3f> points, normals;
-  detail::KdTree tree;
+  KdTree tree;
   std::optional<detail::NearestGrid> grid;
   Impl(std::vector<Eigen::Vector3f> p, std::vector<Eigen::Vector3f> n)
       : points(std::move(p)), normals(std::move(n)), tree(points) {}
@@ -46,33 +47,6 @@ Result<IcpTarget> IcpTarget::with_lookup(double cell_m, double margin_m, Fill fi
   IcpTarget t;
   t.impl_ = std::move(impl);
   return t;
-}
-
-std::vector<Eigen::Vector3f> pca_normals(const std::vector<Eigen::Vector3f>& pts, int k,
-                                         const std::optional<Eigen::Vector3f>& viewpoint) {
-  detail::KdTree tree(pts);
-  Eigen::Vector3f centroid = Eigen::Vector3f::Zero();
-  for (const auto& p : pts) centroid += p;
-  if (!pts.empty()) centroid /= static_cast<float>(pts.size());
-  std::vector<Eigen::Vector3f> out(pts.size());
-  std::vector<size_t> idx;
-  std::vector<float> d2;
-  for (size_t i = 0; i < pts.size(); ++i) {
-    tree.knn(pts[i], static_cast<size_t>(std::max(k, 3)), idx, d2);
-    Eigen::Vector3d mean = Eigen::Vector3d::Zero();
-    for (size_t j : idx) mean += pts[j].cast<double>();
-    mean /= static_cast<double>(idx.size());
-    Eigen::Matrix3d cov = Eigen::Matrix3d::Zero();
-    for (size_t j : idx) {
-      const Eigen::Vector3d q = pts[j].cast<double>() - mean;
-      cov += q * q.transpose();
-    }
-    Eigen::Vector3f n = Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d>(cov).eigenvectors().col(0).cast<float>();
-    const Eigen::Vector3f towards = viewpoint ? Eigen::Vector3f(*viewpoint - pts[i]) : Eigen::Vector3f(pts[i] - centroid);
-    if (n.dot(towards) < 0) n = -n;
-    out[i] = n.normalized();
-  }
-  return out;
 }
 
 std::vector<int> voxel_subsample(const std::vector<Eigen::Vector3f>& pts, double voxel_m) {
@@ -110,7 +84,7 @@ Result<IcpTarget> IcpTarget::create(std::vector<Eigen::Vector3f> points, std::ve
     if (!points[i].allFinite()) return Error{"icp target: point " + std::to_string(i) + " is not finite"};
   if (normals.empty()) {
     if (pca_neighbours < 3) return Error{"icp target: pca_neighbours must be >= 3"};
-    normals = pca_normals(points, pca_neighbours);
+    normals = estimate_normals(points, pca_neighbours);
   } else if (normals.size() != points.size()) {
     std::ostringstream os;
     os << "icp target: " << normals.size() << " normals for " << points.size() << " points";

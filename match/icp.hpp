@@ -74,11 +74,6 @@ Result<IcpResult> icp_point_to_plane(const std::vector<Eigen::Vector3f>& source,
                                      const Pose& initial_T_target_source, const IcpParams& params = {},
                                      const std::optional<Eigen::Vector3d>& source_viewpoint = std::nullopt);
 
-/// Unit normals by PCA over the k nearest points, oriented towards `viewpoint` when given, else away from
-/// the centroid.
-std::vector<Eigen::Vector3f> pca_normals(const std::vector<Eigen::Vector3f>& points, int k = 12,
-                                         const std::optional<Eigen::Vector3f>& viewpoint = std::nullopt);
-
 /// Every `voxel_m` cube keeps the point nearest its points' mean (original points, no averaging).
 std::vector<int> voxel_subsample(const std::vector<Eigen::Vector3f>& points, double voxel_m);
 

@@ -4,7 +4,8 @@
 #include <algorithm>
 #include <cmath>
 
-#include "match/detail/kdtree.hpp"
+#include "core/kdtree.hpp"
+#include "core/normals.hpp"
 
 namespace hvs::match {
 
@@ -141,8 +142,8 @@ Result<std::vector<Candidate>> ppf_candidates(const std::vector<Eigen::Vector3f>
   std::vector<Eigen::Vector3f> seg;
   for (int i : voxel_subsample(segment_points, p.scene_voxel_fraction * ppf.diameter())) seg.push_back(segment_points[i]);
   if (seg.size() < 10) return std::vector<Candidate>{};
-  const auto normals = pca_normals(seg, p.normal_neighbours, Eigen::Vector3f::Zero());
-  const detail::KdTree tree(seg);
+  const auto normals = estimate_normals(seg, p.normal_neighbours, Eigen::Vector3f::Zero());
+  const KdTree tree(seg);
 
   // Section 3.3: voting. Per scene reference point an accumulator over (model reference, angle bin).
   struct Vote {

@@ -12,15 +12,10 @@ namespace hvs::match {
 
 using Mask = Image<uint8_t>;  ///< 1 = set, 0 = clear; row-major like every image
 
-/// Axis-aligned pixel rectangle [u0, u0 + width) x [v0, v0 + height).
-struct PixelRect {
-  int u0 = 0, v0 = 0, width = 0, height = 0;
-};
-
 /// One connected region of a mask.
 struct Segment {
   std::vector<int> pixels;               ///< row-major pixel indices v * width + u, ascending
-  PixelRect rect;                        ///< bounding rectangle of `pixels`
+  Rect rect;                             ///< bounding rectangle of `pixels`
   std::vector<Eigen::Vector3f> points;   ///< camera frame [m], one per pixel of nonzero depth, in `pixels` order
 };
 

@@ -8,6 +8,7 @@ add_library(hvs_pipeline STATIC
   pictures.cpp
   report.cpp
   recognize.cpp
+  recognize_report.cpp
 )
 add_library(hvs::pipeline ALIAS hvs_pipeline)
 target_include_directories(hvs_pipeline PUBLIC ${PROJECT_SOURCE_DIR})

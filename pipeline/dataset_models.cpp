@@ -1,5 +1,7 @@
 #include "pipeline/dataset_models.hpp"
 
+#include "core/model_files.hpp"
+
 #include <nlohmann/json.hpp>
 #include <opencv2/imgcodecs.hpp>
 
@@ -13,23 +15,12 @@ namespace hvs::pipeline {
 
 LoadedModels load_dataset_models(const BopDataset& dataset, const std::set<int>& obj_ids) {
   LoadedModels out;
+  const std::string dir = (fs::path(dataset.root) / "models").string();
   for (int id : obj_ids) {
-    char stem[32];
-    std::snprintf(stem, sizeof stem, "obj_%06d", id);
-    const fs::path dir = fs::path(dataset.root) / "models";
-    Result<Model> m = Error{"no model file " + (dir / stem).string() + ".{ply,glb,gltf}"};
-    if (fs::exists(dir / (std::string(stem) + ".ply"))) {
-      m = load_bop_model(dataset, id);
-    } else {
-      for (const char* ext : {".glb", ".gltf"}) {
-        const fs::path p = dir / (std::string(stem) + ext);
-        if (!fs::exists(p)) continue;
-        ModelLoadOptions o;
-        o.id = id;
-        m = load_gltf(p.string(), o);
-        break;
-      }
-    }
+    const auto path = find_model_file(dir, id);
+    Result<Model> m = path ? load_model_file(*path, id)
+                           : Result<Model>(Error{"no model file " + dir + "/" + model_file_stem(id) + ".{ply,glb,gltf}",
+                                                 ErrorCode::NotFound});
     if (m) out.models.emplace(id, std::move(m).value());
     else out.failed.emplace(id, m.message());
   }
@@ -37,18 +28,7 @@ LoadedModels load_dataset_models(const BopDataset& dataset, const std::set<int>&
 }
 
 std::set<int> dataset_model_ids(const BopDataset& dataset) {
-  std::set<int> ids;
-  std::error_code ec;
-  for (const auto& e : fs::directory_iterator(fs::path(dataset.root) / "models", ec)) {
-    const std::string name = e.path().filename().string(), ext = e.path().extension().string();
-    if (ext != ".ply" && ext != ".glb" && ext != ".gltf") continue;
-    int id = -1;
-    char tail = 0;
-    if (name.size() == 10 + ext.size() && std::sscanf(name.c_str(), "obj_%6d%c", &id, &tail) == 2 && tail == '.' &&
-        id >= 0)
-      ids.insert(id);
-  }
-  return ids;
+  return model_ids_in((fs::path(dataset.root) / "models").string());
 }
 
 Result<std::pair<int, int>> image_size(const BopDataset& dataset, int scene_id, int im_id) {

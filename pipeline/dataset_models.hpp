@@ -1,5 +1,5 @@
 #pragma once
-// Models of a BOP dataset by obj_id: ROOT/models/obj_XXXXXX.ply (millimetres) or .glb/.gltf (metres).
+// Models of a BOP dataset by obj_id: ROOT/models/obj_XXXXXX.{ply,glb,gltf}, named as core/model_files.hpp says.
 #include <map>
 #include <set>
 #include <string>

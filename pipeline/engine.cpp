@@ -14,11 +14,19 @@ std::string image_stem(int scene_id, int im_id) {
   return buf;
 }
 
-Result<Engine> make_engine(const std::string& backend, const std::string& device, const RenderModelLibrary& library,
+const char* backend_name(Backend b) { return b == Backend::Cpu ? "cpu" : "gpu"; }
+
+Result<Backend> parse_backend(const std::string& name) {
+  if (name == "cpu") return Backend::Cpu;
+  if (name == "gpu") return Backend::Gpu;
+  return Error{"unknown backend '" + name + "' (expected gpu or cpu)", ErrorCode::InvalidArgument};
+}
+
+Result<Engine> make_engine(Backend backend, const std::string& device, const RenderModelLibrary& library,
                            const VerifyParams& params) {
   Engine e;
   const RenderParams render;
-  if (backend == "cpu") {
+  if (backend == Backend::Cpu) {
     e.backend = make_cpu_backend(library, render, params.evidence);
     e.renderer = std::make_unique<CpuRenderer>(library, render);
     return e;
@@ -26,7 +34,7 @@ Result<Engine> make_engine(const std::string& backend, const std::string& device
   vk::ContextOptions o;
   o.device_name = device;
   auto c = vk::Context::create(o);
-  if (!c) return Error{c.message() + " (use --backend cpu to run without Vulkan)"};
+  if (!c) return Error{c.message() + " (use --backend cpu to run without Vulkan)", c.error().code};
   e.context = std::move(c).value();
   e.device = e.context->info().name;
   auto b = make_gpu_backend(*e.context, library, render, params.evidence);

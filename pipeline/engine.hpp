@@ -5,6 +5,7 @@
 #include <memory>
 #include <string>
 
+#include "pipeline/backend.hpp"
 #include "render/renderer.hpp"
 #include "render/vk_context.hpp"
 #include "verify/verifier.hpp"
@@ -18,7 +19,7 @@ inline double seconds_since(Clock::time_point t) { return std::chrono::duration<
 std::string image_stem(int scene_id, int im_id);
 
 /// The evidence backend and a renderer (for pictures, and for rendering a known world), both on the CPU
-/// reference (backend "cpu") or on one Vulkan device ("gpu"; `device` picks it by name).
+/// reference or on one Vulkan device (`device` picks it by name).
 struct Engine {
   std::unique_ptr<vk::Context> context;
   std::unique_ptr<EvidenceBackend> backend;
@@ -26,8 +27,8 @@ struct Engine {
   std::string device = "cpu";
 };
 
-/// Errors: no Vulkan device (the message suggests --backend cpu), pipeline creation failures.
-Result<Engine> make_engine(const std::string& backend, const std::string& device, const RenderModelLibrary& library,
+/// Errors: no Vulkan device (NotFound; the message suggests --backend cpu), pipeline creation failures.
+Result<Engine> make_engine(Backend backend, const std::string& device, const RenderModelLibrary& library,
                            const VerifyParams& params);
 
 }  // namespace hvs::pipeline

@@ -113,19 +113,19 @@ cv::Vec3b diverging(double x) {
           static_cast<uint8_t>(std::lround(c[2]))};
 }
 
-Status write_png(const std::string& path, const cv::Mat& img) {
-  try {
-    if (!cv::imwrite(path, img)) return Error{path + ": cannot be written"};
-  } catch (const cv::Exception& e) {
-    return Error{path + ": " + e.what()};
+ColorImage to_color_image(const cv::Mat& img) {
+  ColorImage out(img.cols, img.rows);
+  for (int v = 0; v < img.rows; ++v) {
+    const cv::Vec3b* row = img.ptr<cv::Vec3b>(v);
+    for (int u = 0; u < img.cols; ++u) out.at(u, v) = Rgb8{row[u][2], row[u][1], row[u][0]};
   }
-  return {};
+  return out;
 }
 
 }  // namespace
 
-Status write_overlay(const std::string& path, const Frame& frame, const std::vector<OverlayItem>& items,
-                     double min_site_ncc, const std::vector<std::vector<int>>& segments) {
+ColorImage draw_overlay(const Frame& frame, const std::vector<OverlayItem>& items, double min_site_ncc,
+                        const std::vector<std::vector<int>>& segments) {
   cv::Mat img = base_image(frame);
   const cv::Size size = img.size();
   std::vector<cv::Rect> taken;
@@ -238,13 +238,13 @@ Status write_overlay(const std::string& path, const Frame& frame, const std::vec
     cv::putText(img, text, at, kFont, 0.33, c, 1, cv::LINE_AA);
     taken.push_back(r);
   }
-  return write_png(path, img);
+  return to_color_image(img);
 }
 
-Status write_depth_error(const std::string& path, const Frame& frame, const DepthImage& rendered, double clip_m) {
+Result<ColorImage> draw_depth_error(const Frame& frame, const DepthImage& rendered, double clip_m) {
   cv::Mat img = base_image(frame);
   const int W = img.cols, H = img.rows;
-  if (rendered.width != W || rendered.height != H) return Error{path + ": rendered depth does not match the frame"};
+  if (rendered.width != W || rendered.height != H) return Error{"depth error: the rendered depth does not match the frame"};
   std::vector<double> abs_mm;
   for (int v = 0; v < H; ++v)
     for (int u = 0; u < W; ++u) {
@@ -293,13 +293,13 @@ Status write_depth_error(const std::string& path, const Frame& frame, const Dept
         {4, 4}, 0.42, kWhite);
   label(img, stats, {4, 24}, 0.42, kWhite);
   label(img, "black: no observed depth", {4, 44}, 0.42, kWhite);
-  return write_png(path, img);
+  return to_color_image(img);
 }
 
-Result<std::vector<std::string>> write_verification_pictures(Renderer& renderer, const std::string& base,
-                                                             const Frame& frame, const std::vector<Hypothesis>& hyps,
-                                                             const std::vector<HypothesisResult>& results,
-                                                             const VerifyParams& params) {
+Result<VerificationPictures> verification_pictures(Renderer& renderer, const Frame& frame,
+                                                   const std::vector<Hypothesis>& hyps,
+                                                   const std::vector<HypothesisResult>& results,
+                                                   const VerifyParams& params) {
   auto tiles = renderer.render_tiles(frame.camera, hyps);
   if (!tiles) return tiles.error();
   std::vector<OverlayItem> items;
@@ -309,8 +309,8 @@ Result<std::vector<std::string>> write_verification_pictures(Renderer& renderer,
                      r.verdict.accepted ? "" : reason_name(r.verdict.reason), r.evidence.sites});
     if (r.verdict.accepted) accepted.push_back(r.hypothesis);
   }
-  const std::string overlay = base + "_overlay.png", depth_error = base + "_depth_error.png";
-  if (Status s = write_overlay(overlay, frame, items, params.min_site_ncc); !s) return s.error();
+  VerificationPictures out;
+  out.overlay = draw_overlay(frame, items, params.min_site_ncc);
   DepthImage rendered(frame.camera.width, frame.camera.height);
   if (!accepted.empty()) {
     auto full = renderer.render_full(frame.camera, accepted);
@@ -328,8 +328,33 @@ Result<std::vector<std::string>> write_verification_pictures(Renderer& renderer,
   }
   const EvidenceParams& ep = params.evidence;
   const double clip = std::max<double>(ep.depth_inlier_m, ep.depth_inlier_per_m2 * zmed * zmed);
-  if (Status s = write_depth_error(depth_error, frame, rendered, clip); !s) return s.error();
-  return std::vector<std::string>{overlay, depth_error};
+  auto depth_error = draw_depth_error(frame, rendered, clip);
+  if (!depth_error) return depth_error.error();
+  out.depth_error = std::move(*depth_error);
+  return out;
+}
+
+Result<ColorImage> recognition_overlay(Renderer& renderer, const Frame& frame, const std::vector<Hypothesis>& hyps,
+                                       const std::vector<HypothesisResult>& results,
+                                       const std::vector<double>& scores,
+                                       const std::vector<std::vector<int>>& segments, double min_site_ncc) {
+  std::vector<Hypothesis> accepted;
+  std::vector<size_t> shown;
+  for (size_t i = 0; i < results.size(); ++i)
+    if (results[i].verdict.accepted) accepted.push_back(hyps[results[i].index]), shown.push_back(i);
+  std::vector<TileRender> tiles;
+  if (!accepted.empty()) {
+    auto t = renderer.render_tiles(frame.camera, accepted);
+    if (!t) return t.error();
+    tiles = std::move(t).value();
+  }
+  std::vector<OverlayItem> items;
+  for (size_t k = 0; k < shown.size(); ++k) {
+    const HypothesisResult& r = results[shown[k]];
+    items.push_back({&tiles[k], r.hypothesis.model_id, r.index < scores.size() ? scores[r.index] : r.verdict.score,
+                     true, "", r.evidence.sites});
+  }
+  return draw_overlay(frame, items, min_site_ncc, segments);
 }
 
 }  // namespace hvs::pipeline

@@ -9,6 +9,8 @@
 
 #include "core/bop.hpp"
 #include "core/parallel.hpp"
+#include "render/render_model.hpp"
+#include "verify/sites.hpp"
 
 namespace hvs::pipeline {
 
@@ -27,7 +29,7 @@ double extent_of(const std::vector<Eigen::Vector3f>& pts, const Eigen::Vector3d&
   return e;
 }
 
-match::PixelRect rect_of(const std::vector<int>& pixels, int width) {
+Rect rect_of(const std::vector<int>& pixels, int width) {
   if (pixels.empty()) return {};
   int u0 = width, v0 = 1 << 30, u1 = -1, v1 = -1;
   for (int p : pixels) {
@@ -74,46 +76,44 @@ Result<std::vector<match::Segment>> split_regions(const std::vector<match::Segme
 }
 
 /// The dominant plane of a depth image, normal towards the camera; nullopt when there is none.
-std::optional<match::PlaneFit> support_plane(const DepthImage& depth, const Camera& camera, const RecognizeParams& p) {
+std::optional<PlaneFit> support_plane(const DepthImage& depth, const Camera& camera, const RecognizeParams& p) {
   auto pts = match::frame_points(depth, camera, p.plane_stride_px);
   if (!pts || pts->points.size() < 3) return std::nullopt;
-  auto fit = match::fit_plane_ransac(pts->points, p.plane);
+  auto fit = fit_plane_ransac(pts->points, p.plane);
   if (!fit) return std::nullopt;
   return std::move(fit).value();
 }
 
 }  // namespace
 
-/// Step 1: the segments of one image, by the first method whose input is there. Errors name the file.
-Status segment_image(RecognizedImage& im, const Frame& frame, const std::optional<Pose>& T_cam_world,
-                     const std::string& before_path, double depth_scale, const WorldInput& world, Renderer& renderer,
-                     const RecognizeParams& p) {
+Status segment_image(RecognizedImage& im, const RecognizeInput& in, Renderer& renderer, const RecognizeParams& p) {
+  const Frame& frame = *in.frame;
   const Camera& cam = frame.camera;
-  if (!before_path.empty()) {
-    im.method = "change_detection", im.source = before_path;
-    auto before = read_depth_png(before_path, depth_scale);
-    if (!before) return Error{before_path + ": " + before.message()};
-    if (before->width != cam.width || before->height != cam.height)
-      return Error{before_path + ": the before frame is " + std::to_string(before->width) + "x" +
-                   std::to_string(before->height) + " but the frame is " + std::to_string(cam.width) + "x" +
-                   std::to_string(cam.height)};
-    auto changes = match::detect_changes(*before, frame.depth, cam, p.change);
-    if (!changes) return Error{before_path + ": change detection: " + changes.message()};
+  if (in.before) {
+    const DepthImage& before = *in.before;
+    im.method = "change_detection", im.source = in.before_name;
+    if (before.width != cam.width || before.height != cam.height)
+      return Error{in.before_name + ": the before frame is " + std::to_string(before.width) + "x" +
+                       std::to_string(before.height) + " but the frame is " + std::to_string(cam.width) + "x" +
+                       std::to_string(cam.height),
+                   ErrorCode::InvalidArgument};
+    auto changes = match::detect_changes(before, frame.depth, cam, p.change);
+    if (!changes) return Error{in.before_name + ": change detection: " + changes.message(), ErrorCode::InvalidArgument};
     auto split = split_regions(changes->segments, frame.depth, p.cluster);
     if (!split) return split.error();
     im.segments = std::move(split).value();
-    if (auto fit = support_plane(*before, cam, p)) {  // the empty scene shows the support best
+    if (auto fit = support_plane(before, cam, p)) {  // the empty scene shows the support best
       im.plane = fit->plane, im.plane_source = "before", im.plane_inliers = fit->inliers.size();
     }
     return {};
   }
-  if (world.loaded) {
-    im.method = "world", im.source = world.path;
-    const Pose T = T_cam_world ? *T_cam_world : Pose{};
-    auto rendered = renderer.render_full(cam, {Hypothesis{kWorldModelId, T, 1.0}});
-    if (!rendered) return Error{world.path + ": rendering the world: " + rendered.message()};
+  if (in.world_model_id >= 0) {
+    im.method = "world", im.source = in.world_name;
+    const Pose T = in.T_cam_world ? *in.T_cam_world : Pose{};
+    auto rendered = renderer.render_full(cam, {Hypothesis{in.world_model_id, T, 1.0}});
+    if (!rendered) return Error{in.world_name + ": rendering the world: " + rendered.message(), rendered.error().code};
     auto seg = match::segment_against_world(frame.depth, rendered->depth, cam, p.world);
-    if (!seg) return Error{world.path + ": world segmentation: " + seg.message()};
+    if (!seg) return Error{in.world_name + ": world segmentation: " + seg.message(), ErrorCode::InvalidArgument};
     auto split = split_regions(seg->segments, frame.depth, p.cluster);
     if (!split) return split.error();
     im.segments = std::move(split).value();
@@ -123,8 +123,10 @@ Status segment_image(RecognizedImage& im, const Frame& frame, const std::optiona
   }
   im.method = "plane";
   auto fit = support_plane(frame.depth, cam, p);
-  if (!fit) return Error{"no support plane in the depth image (RANSAC found no plane with " +
-                         std::to_string(p.plane.min_inliers) + " inliers)"};
+  if (!fit)
+    return Error{"no support plane in the depth image (RANSAC found no plane with " +
+                     std::to_string(p.plane.min_inliers) + " inliers)",
+                 ErrorCode::InvalidArgument};
   im.plane = fit->plane, im.plane_source = "observed", im.plane_inliers = fit->inliers.size();
   auto above = match::segment_above_plane(frame.depth, cam, fit->plane, p.above);
   if (!above) return above.error();
@@ -241,7 +243,7 @@ void build_ppf_tables(std::map<int, MatchModel>& models, const RecognizeParams& 
 /// Step 2: candidates for every (segment, model) that fits, on `threads` threads (0: one per core); the pairs'
 /// candidates are appended in (segment, model) order whatever the threads do.
 void generate_candidates(RecognizedImage& im, std::map<int, MatchModel>& models, const RecognizeParams& p,
-                         size_t first_segment) {
+                         size_t first_segment, const std::set<int>& only) {
   struct Pair {
     int segment = 0;
     MatchModel* model = nullptr;
@@ -254,6 +256,7 @@ void generate_candidates(RecognizedImage& im, std::map<int, MatchModel>& models,
     const double extent = extent_of(pts, im.centroids[s]);
     const int seg = static_cast<int>(s);
     for (auto& [id, m] : models) {
+      if (!only.empty() && !only.count(id)) continue;
       const double d = m.icp.diameter;
       if (pts.size() < p.min_segment_points) {
         im.skipped.push_back({seg, id, "too few points (" + std::to_string(pts.size()) + ")"});
@@ -381,6 +384,214 @@ Status add_unexplained_segments(RecognizedImage& im, const std::vector<Hypothesi
   }
   im.parents.resize(im.segments.size(), -1);
   im.explained.resize(im.segments.size(), false);
+  return {};
+}
+
+std::map<int, MatchModel> prepare_match_models(const std::vector<const Model*>& list, const RecognizeParams& p,
+                                               std::map<int, std::string>* problems) {
+  std::map<int, MatchModel> out;
+  std::vector<std::optional<MatchModel>> made(list.size());
+  std::vector<std::string> why(list.size());
+  match::CandidateModelParams dense_params = p.candidate_model;
+  dense_params.voxel_m = p.polish_voxel_m;
+  dense_params.lookup_cell_m = 0.002;
+  dense_params.lookup_margin_m = std::max(p.polish.max_pair_m, p.candidates.fine_max_correspondence_m);
+  for (size_t k = 0; k < list.size(); ++k) {
+    auto cm = match::CandidateModel::create(*list[k], p.candidate_model);
+    auto dense = cm ? match::CandidateModel::create(*list[k], dense_params) : cm;
+    if (!cm || !dense) {
+      why[k] = "obj_id " + std::to_string(list[k]->id) + ": " + (cm ? dense.message() : cm.message());
+      continue;
+    }
+    made[k] = MatchModel{list[k], std::move(cm).value(), std::move(dense).value(), std::nullopt, "", false};
+  }
+  for (size_t k = 0; k < list.size(); ++k) {
+    if (made[k]) out.emplace(list[k]->id, std::move(*made[k]));
+    else if (problems) (*problems)[list[k]->id] = why[k];
+  }
+  build_ppf_tables(out, p);  // a model without one is reported by the pairs that would use it
+  return out;
+}
+
+Result<std::unique_ptr<RecognitionModels>> prepare_recognition_models(std::map<int, Model> models,
+                                                                      const RecognizeParams& p) {
+  auto out = std::make_unique<RecognitionModels>();
+  out->models = std::move(models);
+  std::vector<Model> verified;  // as the verifier sees them (automatic correlation sites)
+  for (const auto& [id, m] : out->models) verified.push_back(m);
+  if (auto n = prepare_models_for_verification(verified); !n) return n.error();
+  for (const Model& m : verified)
+    if (Status s = out->library.add(m); !s) {
+      out->problems[m.id] = s.message();
+      out->models.erase(m.id);
+    }
+  std::vector<const Model*> list;
+  for (const auto& [id, m] : out->models) list.push_back(&m);
+  out->match = prepare_match_models(list, p, &out->problems);
+  return out;
+}
+
+namespace {
+
+/// The scene search's record of one round, hypotheses named by their candidate id.
+SceneRecord scene_record(const SceneVerification& sv, size_t n) {
+  SceneRecord scene;
+  scene.score = sv.search.score;
+  scene.terms = sv.search.terms;
+  for (size_t i = 0; i < n; ++i)
+    if (sv.search.in[i]) scene.members.push_back(static_cast<int>(i));
+  scene.groups = sv.problem.groups;
+  for (const Collision& c : sv.problem.collisions) scene.collisions.emplace_back(c.a, c.b);
+  scene.group_stats = sv.search.groups;
+  scene.evaluations = sv.search.evaluations;
+  scene.search_s = sv.search.seconds;
+  scene.support = sv.problem.support;
+  return scene;
+}
+
+}  // namespace
+
+Status recognize_image(RecognizedImage& im, const RecognizeInput& in, Engine& engine,
+                       const RenderModelLibrary& library, std::map<int, MatchModel>& models,
+                       const RecognizeSettings& settings) {
+  const auto t_image = Clock::now();
+  const RecognizeParams& params = settings.recognize;
+  if (!in.frame) return Error{"recognize_image: no frame", ErrorCode::Internal};
+  if (Status s = settings.validate(); !s) return s;
+  for (int id : in.model_ids)
+    if (!models.count(id)) return Error{"unknown model obj_id " + std::to_string(id), ErrorCode::NotFound};
+  const Frame& frame = *in.frame;
+
+  // 1. Segments.
+  const auto t_seg = Clock::now();
+  if (Status s = segment_image(im, in, *engine.renderer, params); !s) {
+    im.segments.clear();
+    return s;
+  }
+  for (const match::Segment& s : im.segments) im.centroids.push_back(centroid_of(s.points));
+  im.segment_s = seconds_since(t_seg);
+
+  // 2. Candidates.
+  const auto t_cand = Clock::now();
+  generate_candidates(im, models, params, 0, in.model_ids);
+  im.candidates_s = seconds_since(t_cand);
+
+  // 3. The scene search over all of them; then what the accepted objects leave of their segments (touching
+  // objects that clustered into one segment) becomes new segments with their own candidates, and the search
+  // runs again over everything, up to explain_rounds times.
+  const auto t_verify = Clock::now();
+  std::vector<Hypothesis>& hyps = im.hypotheses;
+  std::vector<HypothesisResult>& results = im.results;
+  ImageRecord& rec = im.verification;
+  rec.scene_id = im.scene_id, rec.im_id = im.im_id;
+  rec.scene = SceneRecord{};
+  double more_candidates_s = 0;  // candidates of the later rounds: counted in candidates_s, not verify_s
+  struct KeepRenders {           // the rounds verify the earlier candidates again, on the same frame
+    EvidenceBackend& b;
+    explicit KeepRenders(EvidenceBackend& backend) : b(backend) { b.keep_renders(true); }
+    ~KeepRenders() { b.keep_renders(false); }
+  } keep(*engine.backend);
+  for (int round = 0;; ++round) {
+    hyps.clear();
+    for (const CandidateRecord& r : im.candidates) hyps.push_back({r.c.model_id, r.c.T_cam_model, r.c.fitness});
+    SceneParams sp = settings.scene;
+    if (im.plane) {
+      sp.support = Plane{im.plane->normal, im.plane->d};
+      sp.clutter_weight = params.clutter_weight;
+    }
+    im.clutter_weight = sp.clutter_weight;
+    if (hyps.empty()) break;
+    auto sv = verify_scene(*engine.backend, library, frame, hyps, settings.verify, sp, settings.search);
+    if (!sv) return Error{"verification: " + sv.message(), sv.error().code};
+    rec.scene = scene_record(*sv, hyps.size());
+    results = std::move(sv->results);
+    if (round >= params.explain_rounds) break;
+    const size_t first_new = im.segments.size();
+    if (Status st = add_unexplained_segments(im, results, models, frame.camera.width, params); !st) {
+      im.warnings.push_back("explaining away: " + st.message());
+      break;
+    }
+    if (im.segments.size() == first_new) break;
+    const auto t_more = Clock::now();
+    generate_candidates(im, models, params, first_new, in.model_ids);
+    more_candidates_s += seconds_since(t_more);
+    im.candidates_s += seconds_since(t_more);
+  }
+  im.verify_s = rec.verify_s = seconds_since(t_verify) - more_candidates_s;
+  im.time_s = rec.time_s = im.load_s + seconds_since(t_image);
+  rec.load_s = im.load_s;
+  rec.verified = true;
+  im.done = true;
+  rec.hypotheses.resize(hyps.size());
+  for (size_t i = 0; i < hyps.size(); ++i) {
+    rec.hypotheses[i].line = static_cast<int>(i);
+    rec.hypotheses[i].hypothesis = hyps[i];
+    if (const RenderModel* m = library.find(hyps[i].model_id))
+      for (const CorrelationSite& site : m->sites) rec.hypotheses[i].site_names.push_back(site.name);
+    rec.hypotheses[i].scene_search = true;
+  }
+  for (const HypothesisResult& r : results) {
+    HypothesisRecord& h = rec.hypotheses[r.index];
+    h.result = r;
+    h.collides_with_lines = r.collides_with;
+    if (!r.verdict.accepted) continue;
+    CandidateRecord& c = im.candidates[r.index];
+    c.accepted = true;
+    const double stride = settings.verify.pixel_stride;
+    const double measured = static_cast<double>(r.evidence.measured_px()) * stride * stride;
+    c.score = measured > 0 ? std::clamp(r.marginal / measured, 0.0, 1.0) : 0.0;
+    BopResultRow row;
+    row.scene_id = im.scene_id, row.im_id = im.im_id, row.time = im.time_s;
+    row.hypothesis = r.hypothesis;
+    row.hypothesis.prior_score = c.score;
+    im.rows.push_back(row);
+  }
+  return {};
+}
+
+Status RecognizeParams::validate() const {
+  auto sub = [](const char* name, Status s) -> Status {
+    if (s) return s;
+    return Error{std::string(name) + ": " + s.message(), ErrorCode::InvalidArgument};
+  };
+  auto positive = [](const char* name, double v) -> Status {
+    if (std::isfinite(v) && v > 0) return {};
+    return Error{std::string(name) + ": must be finite and > 0, got " + std::to_string(v), ErrorCode::InvalidArgument};
+  };
+  auto fraction = [](const char* name, double v) -> Status {
+    if (v >= 0 && v <= 1) return {};
+    return Error{std::string(name) + ": must be in [0, 1], got " + std::to_string(v), ErrorCode::InvalidArgument};
+  };
+  auto at_least = [](const char* name, double v, double lo) -> Status {
+    if (v >= lo) return {};
+    return Error{std::string(name) + ": must be >= " + std::to_string(static_cast<long long>(lo)) + ", got " +
+                     std::to_string(v),
+                 ErrorCode::InvalidArgument};
+  };
+  for (Status s : {sub("change", change.validate()), sub("world", world.validate()), sub("plane", plane.validate()),
+                   at_least("plane_stride_px", plane_stride_px, 1), sub("above", above.validate()),
+                   sub("cluster", cluster.validate()), positive("max_extent_slack_m", max_extent_slack_m + 1e-300),
+                   fraction("min_extent_fraction", min_extent_fraction), sub("candidate_model", candidate_model.validate()),
+                   positive("polish_voxel_m", polish_voxel_m), positive("polish_segment_voxel_m", polish_segment_voxel_m),
+                   at_least("polish_extra", polish_extra, 0), at_least("threads", threads, 0),
+                   at_least("explain_rounds", explain_rounds, 0), positive("explain_distance_m", explain_distance_m),
+                   fraction("twins_above_score", twins_above_score), fraction("ppf_below_score", ppf_below_score),
+                   at_least("clutter_weight", clutter_weight, 0), sub("candidates", candidates.validate()),
+                   sub("ppf", ppf.validate()), sub("polish", polish.validate())})
+    if (!s) return s;
+  if (!std::isfinite(clutter_weight))
+    return Error{"clutter_weight: must be finite, got " + std::to_string(clutter_weight), ErrorCode::InvalidArgument};
+  return {};
+}
+
+Status RecognizeSettings::validate() const {
+  auto sub = [](const char* name, Status s) -> Status {
+    if (s) return s;
+    return Error{std::string(name) + ": " + s.message(), ErrorCode::InvalidArgument};
+  };
+  for (Status s : {sub("recognize", recognize.validate()), sub("verify", verify.validate()),
+                   sub("scene", scene.validate()), sub("search", search.validate())})
+    if (!s) return s;
   return {};
 }
 

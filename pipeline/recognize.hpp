@@ -1,17 +1,19 @@
 #pragma once
-// The recognition pipeline behind `hvs recognize` (app/cmd_recognize.cpp), one image at a time: segments (change
-// detection against a "before" frame, else a known world rendered at the camera pose, else what stands on the
-// dominant support plane), candidates for every (segment, model) by multi-start ICP with point-pair features
-// where ICP fits nothing, and the explaining-away step that makes the unexplained rest of segments into new
-// segments after a verification. The command runs the verification and writes the results.
+// Recognition without hypotheses, one frame at a time (recognize_image): segments (change detection against a
+// "before" frame, else a known world rendered at the camera pose, else what stands on the dominant support
+// plane), candidates for every (segment, model) by multi-start ICP with point-pair features where ICP fits
+// nothing, the scene search of verify_scene over all of them, and explaining away: what the accepted objects
+// leave of their segments becomes new segments with their own candidates, and the search runs again.
+// The command line (`hvs recognize`), the service (`Recognize`, `RecognizeStream`) and queue workers call this.
 #include <Eigen/Core>
 
 #include <map>
 #include <optional>
+#include <set>
 #include <string>
 #include <vector>
 
-#include "pipeline/report.hpp"
+#include "core/bop.hpp"
 #include "core/frame.hpp"
 #include "core/model.hpp"
 #include "core/pose.hpp"
@@ -23,7 +25,11 @@
 #include "match/ppf.hpp"
 #include "match/segment.hpp"
 #include "match/world_segmentation.hpp"
+#include "pipeline/engine.hpp"
+#include "pipeline/report.hpp"
+#include "render/render_model.hpp"
 #include "render/renderer.hpp"
+#include "verify/search.hpp"
 #include "verify/verifier.hpp"
 
 namespace hvs::pipeline {
@@ -34,8 +40,8 @@ constexpr int kWorldModelId = 1 << 30;  // the known world in the render library
 struct RecognizeParams {
   match::ChangeParams change;
   match::WorldDepthParams world;
-  match::PlaneParams plane = [] {
-    match::PlaneParams p;
+  PlaneParams plane = [] {
+    PlaneParams p;
     p.distance_threshold_m = 0.01;
     return p;
   }();
@@ -84,6 +90,23 @@ struct RecognizeParams {
     return q;
   }();
   match::PolishParams polish;
+
+  /// Names the first bad field ("cluster.tolerance_m: ..."): every nested struct's own validate(), and the
+  /// numbers above in their ranges (distances finite and > 0, fractions in [0, 1], counts >= 0).
+  Status validate() const;
+};
+
+/// Everything a recognition is run with: its own numbers and the verification's.
+struct RecognizeSettings {
+  RecognizeParams recognize;
+  VerifyParams verify;
+  SceneParams scene;  ///< the support plane and clutter weight are set per frame (RecognizeParams::clutter_weight)
+  SearchParams search = [] {
+    SearchParams s;
+    s.method = SearchMethod::Exhaustive;
+    return s;
+  }();
+  Status validate() const;  ///< each part's, the field named ("recognize.cluster.tolerance_m: ...")
 };
 
 struct CandidateRecord {
@@ -106,7 +129,7 @@ struct RecognizedImage {
   std::string error;
   std::string method = "none";  ///< change_detection | world | plane
   std::string source;           ///< the before frame or the world file used
-  std::optional<match::Plane> plane;
+  std::optional<Plane> plane;
   std::string plane_source;     ///< before | observed
   size_t plane_inliers = 0;
   std::vector<match::Segment> segments;
@@ -117,13 +140,22 @@ struct RecognizedImage {
   std::vector<SkippedPair> skipped;
   std::vector<std::string> warnings;  ///< per (segment, model) generator failures
   ImageRecord verification;           ///< the verify_scene results, `line` = candidate id
+  std::vector<Hypothesis> hypotheses;        ///< the candidates as verified (index = candidate id)
+  std::vector<HypothesisResult> results;     ///< the last round's verification, ranked
+  std::vector<BopResultRow> rows;            ///< the recognised objects (members of the best scene), BOP19
   double load_s = 0, segment_s = 0, candidates_s = 0, verify_s = 0, overlay_s = 0, time_s = -1;
   std::vector<std::string> outputs;
 };
 
-struct WorldInput {
-  std::string path;
-  bool loaded = false;
+/// What one frame brings besides its pixels.
+struct RecognizeInput {
+  const Frame* frame = nullptr;
+  std::optional<Pose> T_cam_world;     ///< the camera's pose in the world frame (the known world is drawn there)
+  const DepthImage* before = nullptr;  ///< the scene before the objects came, for change detection; or null
+  std::string before_name;             ///< how errors and reports name it (a file, "before frame")
+  int world_model_id = -1;             ///< the known world in the engine's render library; -1 = none
+  std::string world_name;              ///< how errors and reports name it
+  std::set<int> model_ids;             ///< look for these obj_ids only; empty = every prepared model
 };
 
 /// A model prepared for the generators; its PPF table is built on first use (under `ppf_mutex`).
@@ -143,15 +175,46 @@ Eigen::Vector3d centroid_of(const std::vector<Eigen::Vector3f>& pts);
 /// no image pays for them (a model whose table fails keeps the reason in ppf_error; its pairs go without PPF).
 void build_ppf_tables(std::map<int, MatchModel>& models, const RecognizeParams& p);
 
-/// Step 1: the segments of one image, by the first method whose input is there. Errors name the file.
-Status segment_image(RecognizedImage& im, const Frame& frame, const std::optional<Pose>& T_cam_world,
-                     const std::string& before_path, double depth_scale, const WorldInput& world, Renderer& renderer,
-                     const RecognizeParams& p);
+/// The generators' form of each model (samples, lookup tables, PPF tables, on all cores), by Model::id. The
+/// models must outlive the result (MatchModel::model points to them). A model that cannot be prepared is left
+/// out, its reason in `problems` (obj_id -> message).
+std::map<int, MatchModel> prepare_match_models(const std::vector<const Model*>& models, const RecognizeParams& p,
+                                               std::map<int, std::string>* problems = nullptr);
+
+/// Models ready for recognize_image: as loaded (what the generators sample), their verifier's form (automatic
+/// correlation sites) in a render library, and the generators' form. Held by pointer: `match` points into `models`.
+struct RecognitionModels {
+  std::map<int, Model> models;
+  RenderModelLibrary library;
+  std::map<int, MatchModel> match;
+  std::map<int, std::string> problems;  ///< obj_id -> why that model was left out
+};
+/// Errors only when the site selection's settings are bad; a model that fails alone is left out (`problems`).
+Result<std::unique_ptr<RecognitionModels>> prepare_recognition_models(std::map<int, Model> models,
+                                                                      const RecognizeParams& p);
+
+/// The whole recognition of one frame: segments (the first method whose input is there), candidates, the scene
+/// search and explaining-away rounds. `engine` is built over `library`, which holds the verifier's form of every
+/// model in `models` (prepare_models_for_verification) and the world when in.world_model_id >= 0. `out` holds as
+/// much as was done, also on error (scene_id, im_id and load_s are the caller's). Errors carry a code:
+/// InvalidArgument (a before frame of another size, no support plane, bad settings), DeviceLost, Internal.
+Status recognize_image(RecognizedImage& out, const RecognizeInput& in, Engine& engine,
+                       const RenderModelLibrary& library, std::map<int, MatchModel>& models,
+                       const RecognizeSettings& settings);
+
+/// report.json: one image's entry (segmentation, segments, candidates, skipped pairs, objects, scene,
+/// verification, timing) and the recognition's numbers (`recognize_params`).
+nlohmann::json recognized_image_json(const RecognizedImage& image);
+nlohmann::json recognize_params_json(const RecognizeParams& params);
+const char* generator_name(match::Generator g);  ///< "icp", "ppf"
+
+/// Step 1: the segments of one image, by the first method whose input is there. Errors name the input.
+Status segment_image(RecognizedImage& im, const RecognizeInput& in, Renderer& renderer, const RecognizeParams& p);
 
 /// Step 2: candidates for every (segment, model) that fits, on `threads` threads (0: one per core); the pairs'
-/// candidates are appended in (segment, model) order whatever the threads do.
+/// candidates are appended in (segment, model) order whatever the threads do. `only`: these obj_ids (empty: all).
 void generate_candidates(RecognizedImage& im, std::map<int, MatchModel>& models, const RecognizeParams& p,
-                         size_t first_segment = 0);
+                         size_t first_segment = 0, const std::set<int>& only = {});
 
 /// Explaining away: the points of each segment that no accepted object explains (none of the object's model
 /// sample points within explain_distance_m), clustered again; clusters of at least min_segment_points become new

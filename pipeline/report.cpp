@@ -116,7 +116,7 @@ json scene_json(const SceneRecord& s) {
             {"search", {{"evaluations", s.evaluations}, {"seconds", num(s.search_s)}}}};
   if (s.support)
     j["support_plane"] = {{"normal", {s.support->normal.x(), s.support->normal.y(), s.support->normal.z()}},
-                          {"offset_m", s.support->offset}};
+                          {"offset_m", s.support->d}};
   else
     j["support_plane"] = nullptr;
   return j;

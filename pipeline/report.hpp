@@ -31,7 +31,7 @@ struct SceneRecord {
   std::vector<GroupStats> group_stats;              ///< members as CSV lines
   uint64_t evaluations = 0;
   double search_s = 0;
-  std::optional<SupportPlane> support;
+  std::optional<Plane> support;
 };
 
 struct ImageRecord {

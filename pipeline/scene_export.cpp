@@ -5,9 +5,11 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <map>
 
 #include "core/glb_writer.hpp"
+#include "core/model_files.hpp"
 
 namespace hvs::pipeline {
 namespace {
@@ -55,6 +57,33 @@ Status add_model(GlbDocument& d, const Model& m, const std::string& name) {
 }
 
 }  // namespace
+
+std::vector<ExportObject> accepted_objects(const std::vector<HypothesisResult>& results,
+                                           const std::function<const Model*(int)>& model_of,
+                                           const ExportNaming& naming, bool scene_search) {
+  std::vector<ExportObject> out;
+  for (size_t rank = 0; rank < results.size(); ++rank) {
+    const HypothesisResult& r = results[rank];
+    if (!r.verdict.accepted) continue;
+    const Model* m = model_of(r.hypothesis.model_id);
+    if (!m) continue;
+    const int id = naming.id ? naming.id(r) : static_cast<int>(r.index);
+    nlohmann::json ex = {{naming.key, id},
+                         {"rank", rank},
+                         {"obj_id", r.hypothesis.model_id},
+                         {"class_id", model_file_stem(r.hypothesis.model_id)},
+                         {"verdict", "accepted"},
+                         {"score", r.verdict.score},
+                         {"inlier_fraction", r.verdict.inlier_fraction},
+                         {"conflict_fraction", r.verdict.conflict_fraction}};
+    if (scene_search) ex["marginal"] = r.marginal;
+    if (naming.more) naming.more(r, ex);
+    out.push_back({m, r.hypothesis.T_cam_model,
+                   "obj_" + std::to_string(r.hypothesis.model_id) + "_" + naming.key + "_" + std::to_string(id),
+                   std::move(ex)});
+  }
+  return out;
+}
 
 Pose pose_from_exported(const Eigen::Matrix4d& global) {
   const Eigen::Matrix4d m = flip() * global;

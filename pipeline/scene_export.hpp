@@ -9,6 +9,7 @@
 // So a viewer shows the scene as the camera saw it; a reader gets T_cam_model back as
 // diag(1, -1, -1) * global(node) (read_gltf_nodes in core/model_io.hpp).
 #include <cstdint>
+#include <functional>
 #include <nlohmann/json.hpp>
 #include <string>
 #include <vector>
@@ -16,6 +17,7 @@
 #include "core/frame.hpp"
 #include "core/model.hpp"
 #include "core/pose.hpp"
+#include "verify/verifier.hpp"
 
 namespace hvs::pipeline {
 
@@ -25,6 +27,23 @@ struct ExportObject {
   std::string name;        ///< node name
   nlohmann::json extras;   ///< written as extras.hvs
 };
+
+/// How an export names the hypotheses of one verification: `key` and an id per hypothesis (hvs verify: "line",
+/// the CSV line; recognize: "candidate"; the service: "index", the request's order).
+struct ExportNaming {
+  std::string key = "index";
+  std::function<int(const HypothesisResult&)> id;  ///< empty: HypothesisResult::index
+  /// More extras for one object (merged over the common ones); may be empty.
+  std::function<void(const HypothesisResult&, nlohmann::json&)> more;
+};
+
+/// The accepted results (rank order) as export objects, the one list every front door exports: node
+/// "obj_<obj_id>_<key>_<id>", extras {<key>: id, rank, obj_id, class_id ("obj_000005"), verdict "accepted", score
+/// (the verdict's), inlier_fraction, conflict_fraction, and marginal when `scene_search`} plus naming.more.
+/// `model_of(obj_id)` gives the model; a result whose model it does not know (null) is left out.
+std::vector<ExportObject> accepted_objects(const std::vector<HypothesisResult>& results,
+                                           const std::function<const Model*(int)>& model_of,
+                                           const ExportNaming& naming, bool scene_search);
 
 struct SceneExportParams {
   bool points = true;        ///< add the observed points (from depth, coloured when the frame has colour)

@@ -156,7 +156,7 @@ Result<const GpuModel*> RendererState::model_on_device(const RenderModel& m) {
   if (it != models.end()) return &it->second;
   if (models.size() >= kMaxModels) return Error{"GPU model cache is full (" + std::to_string(kMaxModels) + " models)"};
   auto g = upload_model(ctx, m, pool, pipe.texture_layout);
-  if (!g) return Error{"uploading model " + std::to_string(m.model_id) + ": " + g.message()};
+  if (!g) return Error{"uploading model " + std::to_string(m.model_id) + ": " + g.message(), g.error().code};
   return &models.emplace(m.model_id, std::move(g).value()).first->second;
 }
 

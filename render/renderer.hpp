@@ -6,17 +6,10 @@
 #include "core/camera.hpp"
 #include "core/hypothesis.hpp"
 #include "core/image.hpp"
+#include "core/image.hpp"
 #include "render/render_model.hpp"
 
 namespace hvs {
-
-/// Pixel rectangle in the frame: columns [u0, u0+width), rows [v0, v0+height).
-struct Rect {
-  int u0 = 0, v0 = 0, width = 0, height = 0;
-  bool empty() const { return width <= 0 || height <= 0; }
-  long area() const { return empty() ? 0 : static_cast<long>(width) * height; }
-  bool operator==(const Rect&) const = default;
-};
 
 struct RenderParams {
   double near_m = 0.01;        ///< near clip plane [m]

@@ -165,8 +165,8 @@ Result<std::unique_ptr<Context>> Context::create(const ContextOptions& options) 
     if (best < 0 || type_rank(ctx->found_[i].type) < type_rank(ctx->found_[best].type)) best = i;
   }
   if (best < 0) {
-    if (!wanted.empty()) return Error{"Vulkan: no device matches \"" + wanted + "\"; found: " + list};
-    return Error{"Vulkan: no device with a graphics+compute queue; found: " + list};
+    if (!wanted.empty()) return Error{"Vulkan: no device matches \"" + wanted + "\"; found: " + list, ErrorCode::NotFound};
+    return Error{"Vulkan: no device with a graphics+compute queue; found: " + list, ErrorCode::NotFound};
   }
   ctx->physical_ = phys[best];
   ctx->info_ = ctx->found_[best];

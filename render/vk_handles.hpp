@@ -13,7 +13,16 @@ namespace hvs::vk {
 const char* result_name(VkResult r);
 
 /// Error "what failed: VK_ERROR_...".
-inline Error vk_error(const std::string& what, VkResult r) { return Error{what + " failed: " + result_name(r)}; }
+/// A failed Vulkan call as an Error whose code says what a caller can do: DeviceLost (retry elsewhere), ResourceExhausted
+/// (out of host or device memory), Internal otherwise.
+inline Error vk_error(const std::string& what, VkResult r) {
+  ErrorCode code = ErrorCode::Internal;
+  if (r == VK_ERROR_DEVICE_LOST) code = ErrorCode::DeviceLost;
+  else if (r == VK_ERROR_OUT_OF_HOST_MEMORY || r == VK_ERROR_OUT_OF_DEVICE_MEMORY || r == VK_ERROR_OUT_OF_POOL_MEMORY ||
+           r == VK_ERROR_FRAGMENTED_POOL)
+    code = ErrorCode::ResourceExhausted;
+  return Error{what + " failed: " + result_name(r), code};
+}
 
 /// A handle owned together with the device that destroys it.
 template <typename T, void (*Destroy)(VkDevice, T, const VkAllocationCallbacks*)>

@@ -1,6 +1,8 @@
 // protobuf -> core, validated field by field (server/convert.hpp); core -> protobuf is convert_out.cpp.
 #include "server/convert.hpp"
 
+#include "core/model_files.hpp"
+
 #include <Eigen/Geometry>
 #include <cmath>
 #include <cstring>
@@ -251,11 +253,7 @@ Checked<int> model_id_of(const std::string& class_id, const std::string& field) 
   return static_cast<int>(v);
 }
 
-std::string class_id_of(int model_id) {
-  char b[32];
-  std::snprintf(b, sizeof b, "obj_%06d", model_id);
-  return b;
-}
+std::string class_id_of(int model_id) { return model_file_stem(model_id); }
 
 Checked<Pose> pose_of(const v1::Pose& p, const std::string& f) {
   const auto& q = p.orientation();

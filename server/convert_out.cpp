@@ -97,7 +97,7 @@ void to_proto(const SceneVerification& s, const std::vector<WireHypothesis>& hyp
     out->mutable_support_normal()->set_x(s.problem.support->normal.x());
     out->mutable_support_normal()->set_y(s.problem.support->normal.y());
     out->mutable_support_normal()->set_z(s.problem.support->normal.z());
-    out->set_support_offset(s.problem.support->offset);
+    out->set_support_offset(s.problem.support->d);
   }
 }
 

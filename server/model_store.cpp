@@ -8,7 +8,7 @@
 #include <sstream>
 
 #include "core/loader_util.hpp"
-#include "core/model_io.hpp"
+#include "core/model_files.hpp"
 #include "verify/sites.hpp"
 
 namespace fs = std::filesystem;
@@ -16,19 +16,6 @@ namespace fs = std::filesystem;
 namespace hvs::server {
 namespace {
 
-
-Result<Model> load_file(const fs::path& p, int id, const std::string& format) {
-  ModelLoadOptions o;
-  o.id = id;
-  char name[32];
-  std::snprintf(name, sizeof name, "obj_%06d", id);
-  o.name = name;
-  if (format == "ply") {
-    o.units = LengthUnit::Millimetre;  // BOP models
-    return load_ply(p.string(), o);
-  }
-  return load_gltf(p.string(), o);
-}
 
 /// Builds a set from loaded models: sites for photometric models without them, then the render library.
 Result<std::shared_ptr<ModelSet>> make_set(std::map<int, StoredModel> models, uint64_t version) {
@@ -46,17 +33,6 @@ Result<std::shared_ptr<ModelSet>> make_set(std::map<int, StoredModel> models, ui
   }
   set->models = std::move(models);
   return set;
-}
-
-int id_of_file(const fs::path& p, std::string& format) {
-  const std::string name = p.filename().string(), ext = p.extension().string();
-  if (ext != ".ply" && ext != ".glb" && ext != ".gltf") return -1;
-  int id = -1;
-  char tail = 0;
-  if (name.size() != 10 + ext.size() || std::sscanf(name.c_str(), "obj_%6d%c", &id, &tail) != 2 || tail != '.')
-    return -1;
-  format = ext.substr(1);
-  return id;
 }
 
 }  // namespace
@@ -83,9 +59,10 @@ Result<std::unique_ptr<ModelStore>> ModelStore::open(const std::string& dir, con
   for (const auto& e : fs::directory_iterator(dir, ec)) files.push_back(e.path());
   std::sort(files.begin(), files.end());
   for (const fs::path& p : files) {
-    std::string format;
-    const int id = id_of_file(p, format);
-    if (id < 0) continue;
+    const auto name = parse_model_file_name(p.filename().string());  // obj_XXXXXX.{ply,glb,gltf}
+    if (!name) continue;
+    const int id = name->obj_id;
+    const std::string format = model_format_name(name->format);
     if (models.count(id)) {
       store->load_errors_.push_back(p.string() + ": obj_id " + std::to_string(id) + " already loaded from " +
                                     models.at(id).path + "; ignored");
@@ -96,7 +73,7 @@ Result<std::unique_ptr<ModelStore>> ModelStore::open(const std::string& dir, con
       store->load_errors_.push_back(bytes.message());
       continue;
     }
-    auto m = load_file(p, id, format);
+    auto m = load_model_file(p.string(), id);
     if (!m) {
       store->load_errors_.push_back(m.message());
       continue;
@@ -134,19 +111,16 @@ Result<StoredModel> ModelStore::add(int id, const std::string& format, const std
     return Error{"the model file has " + std::to_string(bytes.size()) + " bytes; the limit is " +
                  std::to_string(params_.max_model_bytes)};
   std::lock_guard one(add_mutex_);
-  char stem[32];
-  std::snprintf(stem, sizeof stem, "obj_%06d", id);
+  const std::string stem = model_file_stem(id);
   // Loaded from the bytes themselves, self-contained (core/file_access.hpp): an upload names no file of the server's,
   // and its errors name "upload", never a server path. Nothing is written before it has loaded.
+  const ModelFormat fmt = *model_format_of(format);
   ModelLoadOptions o;
-  o.id = id;
-  o.name = stem;
   o.max_file_bytes = params_.max_model_bytes;
-  if (format == "ply") o.units = LengthUnit::Millimetre;  // BOP models
-  auto m = load_model_bytes(bytes, format, "upload", o);
-  if (!m) return Error{m.message()};
-  const fs::path final_path = fs::path(dir_) / (std::string(stem) + "." + format);
-  const fs::path tmp = fs::path(dir_) / (".upload_" + std::string(stem) + "." + format);
+  auto m = load_model_file_bytes(bytes, fmt, id, "upload", o);
+  if (!m) return Error{m.message(), ErrorCode::InvalidArgument};
+  const fs::path final_path = fs::path(dir_) / model_file_name(id, fmt);
+  const fs::path tmp = fs::path(dir_) / (".upload_" + final_path.filename().string());
   std::map<int, StoredModel> models = current()->models;
   StoredModel s;
   s.model = std::move(*m);
@@ -165,17 +139,17 @@ Result<StoredModel> ModelStore::add(int id, const std::string& format, const std
     if (!out) {
       std::error_code ec;
       fs::remove(tmp, ec);
-      return Error{std::string(stem) + ": the server cannot store the model (write error in its models folder)"};
+      return Error{stem + ": the server cannot store the model (write error in its models folder)", ErrorCode::Io};
     }
   }
   std::error_code ec;
   fs::rename(tmp, final_path, ec);
   if (ec) {
     fs::remove(tmp, ec);
-    return Error{std::string(stem) + ": the server cannot store the model (" + ec.message() + ")"};
+    return Error{stem + ": the server cannot store the model (" + ec.message() + ")", ErrorCode::Io};
   }
-  for (const char* ext : {".ply", ".glb", ".gltf"}) {  // the model it replaces, in another format
-    const fs::path other = fs::path(dir_) / (std::string(stem) + ext);
+  for (ModelFormat f : {ModelFormat::Ply, ModelFormat::Glb, ModelFormat::Gltf}) {  // what it replaces, in another format
+    const fs::path other = fs::path(dir_) / model_file_name(id, f);
     if (other != final_path) fs::remove(other, ec);
   }
   StoredModel result = (*set)->models.at(id);

@@ -21,6 +21,19 @@ const char* job_code_name(JobCode c) {
   return "UNKNOWN";
 }
 
+JobCode job_code_of(ErrorCode c, bool device_lost) {
+  if (device_lost) return JobCode::Unavailable;  // the device is gone: retry on another server
+  switch (c) {
+    case ErrorCode::InvalidArgument: return JobCode::InvalidArgument;
+    case ErrorCode::NotFound: return JobCode::NotFound;
+    case ErrorCode::ResourceExhausted: return JobCode::ResourceExhausted;
+    case ErrorCode::DeviceLost: return JobCode::Unavailable;
+    case ErrorCode::Io:
+    case ErrorCode::Internal: return JobCode::Internal;
+  }
+  return JobCode::Internal;
+}
+
 uint64_t frame_hash(const Frame& f) {
   uint64_t h = 1469598103934665603ull;  // FNV-1a, 8 bytes at a time
   auto mix = [&h](const void* p, size_t n) {
@@ -59,9 +72,6 @@ bool same_batch(const Job& a, uint64_t ha, const Job& b, uint64_t hb) {
          a.input.frame.color.data == b.input.frame.color.data;
 }
 
-bool device_lost_message(const std::string& m) {
-  return m.find("DEVICE_LOST") != std::string::npos || m.find("device lost") != std::string::npos;
-}
 
 }  // namespace
 
@@ -231,7 +241,7 @@ void Scheduler::run_batch(std::vector<std::unique_ptr<Pending>>& batch) {
     for (auto& p : live) p->promise.set_value({code, msg, {}});
   };
   if (Status st = ensure_engine(); !st) {
-    if (device_lost_message(st.message())) device_lost_ = true;
+    if (st.error().code == ErrorCode::DeviceLost) device_lost_ = true;
     fail_all(JobCode::Unavailable, "the device engine could not be rebuilt: " + st.message());
     return;
   }
@@ -270,9 +280,9 @@ void Scheduler::run_batch(std::vector<std::unique_ptr<Pending>>& batch) {
     p.promise.set_value({JobCode::Ok, "", std::move(out)});
     ++stats_.jobs_done;
   };
-  auto on_error = [&](const std::string& msg) {
-    if (device_lost_message(msg)) device_lost_ = true;
-    fail_all(device_lost_ ? JobCode::Unavailable : JobCode::Internal, msg);
+  auto on_error = [&](const Error& e) {
+    if (e.code == ErrorCode::DeviceLost) device_lost_ = true;
+    fail_all(job_code_of(e.code, device_lost_), e.message);
   };
 
   if (!mergeable(first)) {  // a scene search: one request
@@ -289,7 +299,7 @@ void Scheduler::run_batch(std::vector<std::unique_ptr<Pending>>& batch) {
     for (const WireHypothesis& h : first.hypotheses) hyps.push_back(h.hypothesis);
     auto sv = verify_scene(backend, models.library, first.frame, hyps, vp, sp, search);
     const double dt = std::chrono::duration<double>(Clock::now() - t0).count();
-    if (!sv) return on_error(sv.message());
+    if (!sv) return on_error(sv.error());
     JobOutput out;
     out.results = sv->results;
     out.scene = std::move(*sv);
@@ -308,7 +318,7 @@ void Scheduler::run_batch(std::vector<std::unique_ptr<Pending>>& batch) {
   }
   auto results = verify_hypotheses(backend, first.frame, all, vp);
   const double dt = std::chrono::duration<double>(Clock::now() - t0).count();
-  if (!results) return on_error(results.message());
+  if (!results) return on_error(results.error());
   std::vector<std::vector<HypothesisResult>> per(live.size());
   for (HypothesisResult& r : *results) {  // ranked order is kept within each request
     const size_t j = std::upper_bound(offset.begin(), offset.end(), static_cast<size_t>(r.index)) - offset.begin() - 1;

@@ -16,6 +16,7 @@
 #include <thread>
 #include <vector>
 
+#include "pipeline/backend.hpp"
 #include "server/convert.hpp"
 #include "server/model_store.hpp"
 #include "verify/verifier.hpp"
@@ -27,7 +28,7 @@ struct Engine;
 namespace hvs::server {
 
 struct SchedulerParams {
-  std::string backend = "gpu";  ///< gpu (Vulkan) | cpu (reference)
+  pipeline::Backend backend = pipeline::Backend::Gpu;  ///< Vulkan, or the CPU reference
   std::string device;           ///< Vulkan device name substring; empty = the best
   int queue_capacity = 64;      ///< jobs waiting for the device; beyond: ResourceExhausted
   double batch_wait_s = 0.002;  ///< how long a mergeable job waits for others to join its batch [s]
@@ -37,6 +38,8 @@ struct SchedulerParams {
 enum class JobCode { Ok, InvalidArgument, NotFound, ResourceExhausted, Unavailable, DeadlineExceeded, Cancelled,
                      Internal };
 const char* job_code_name(JobCode c);
+/// The job code of a pipeline error (core/result.hpp's ErrorCode); once the device is lost, Unavailable.
+JobCode job_code_of(ErrorCode c, bool device_lost = false);
 
 using Clock = std::chrono::steady_clock;
 

@@ -208,18 +208,15 @@ void VerifierService::fill(const VerifyInput& in, JobOutput& out, v1::VerifyResp
   t->set_batch_requests(out.batch_requests);
   t->set_batch_hypotheses(out.batch_hypotheses);
   if (in.options.return_scene_glb) {
-    std::vector<pipeline::ExportObject> objects;
-    for (const HypothesisResult& r : out.results) {
-      if (!r.verdict.accepted) continue;
-      const StoredModel* m = out.models->find(r.hypothesis.model_id);
-      if (!m) continue;
-      json ex = {{"index", r.index},           {"class_id", class_id_of(r.hypothesis.model_id)},
-                 {"verdict", "accepted"},      {"score", r.verdict.score},
-                 {"detection_id", in.hypotheses[r.index].detection_id}};
-      if (scene) ex["marginal"] = r.marginal;
-      objects.push_back({&m->model, r.hypothesis.T_cam_model,
-                         class_id_of(r.hypothesis.model_id) + "_" + std::to_string(r.index), ex});
-    }
+    pipeline::ExportNaming naming;  // "index": the hypothesis's place in the request
+    naming.more = [&](const HypothesisResult& r, json& ex) { ex["detection_id"] = in.hypotheses[r.index].detection_id; };
+    const std::vector<pipeline::ExportObject> objects = pipeline::accepted_objects(
+        out.results,
+        [&](int id) -> const Model* {
+          const StoredModel* m = out.models->find(id);
+          return m ? &m->model : nullptr;
+        },
+        naming, scene);
     json sx = {{"frame_id", in.frame_id}, {"request_id", in.request_id}, {"accepted", objects.size()}};
     if (scene) sx["scene_score"] = out.scene->search.score;
     if (auto bytes = pipeline::encode_scene_glb(in.frame, objects, sx)) res->set_scene_glb(bytes->data(), bytes->size());

@@ -1,5 +1,7 @@
 #include "server/web_view.hpp"
 
+#include "core/bop.hpp"
+
 #include <unistd.h>
 
 #include <chrono>
@@ -384,17 +386,13 @@ HttpResponse WebView::frame_file(const std::string& key, const std::string& file
   std::lock_guard lock(rec->m);
   if (file == "scene.glb") {
     if (rec->glb.empty()) {
-      std::vector<pipeline::ExportObject> objects;
-      for (size_t rank = 0; rank < rec->output.results.size(); ++rank) {
-        const HypothesisResult& r = rec->output.results[rank];
-        const StoredModel* m = rec->output.models->find(r.hypothesis.model_id);
-        if (!r.verdict.accepted || !m) continue;
-        objects.push_back({&m->model, r.hypothesis.T_cam_model,
-                           class_id_of(r.hypothesis.model_id) + "_" + std::to_string(r.index),
-                           json{{"index", r.index}, {"rank", rank}, {"class_id", class_id_of(r.hypothesis.model_id)},
-                                {"verdict", "accepted"}, {"reason", reason_name(r.verdict.reason)},
-                                {"score", r.verdict.score}, {"marginal", finite_or(r.marginal)}}});
-      }
+      const std::vector<pipeline::ExportObject> objects = pipeline::accepted_objects(
+          rec->output.results,
+          [&](int id) -> const Model* {
+            const StoredModel* m = rec->output.models->find(id);
+            return m ? &m->model : nullptr;
+          },
+          {}, rec->output.scene.has_value());
       json sx = {{"frame_id", rec->input.frame_id}, {"accepted", objects.size()}};
       if (rec->output.scene) sx["scene_score"] = rec->output.scene->search.score;
       auto bytes = pipeline::encode_scene_glb(rec->input.frame, objects, sx);
@@ -405,31 +403,23 @@ HttpResponse WebView::frame_file(const std::string& key, const std::string& file
   }
   if (file == "overlay.png" || file == "depth_error.png") {
     if (rec->overlay.empty() && rec->picture_error.empty()) {  // rendered once, on the device worker
-      const fs::path dir = fs::temp_directory_path() / ("hvs_web_" + std::to_string(getpid()));
-      std::error_code ec;
-      fs::create_directories(dir, ec);
-      const std::string base = (dir / rec->key).string();
       auto done = scheduler_->post([&](pipeline::Engine& engine, const ModelSet&) -> Status {
         std::vector<Hypothesis> hyps;
         for (const WireHypothesis& h : rec->input.hypotheses) hyps.push_back(h.hypothesis);
         VerifyParams vp;
         vp.pixel_stride = rec->input.options.pixel_stride;
-        auto files = pipeline::write_verification_pictures(*engine.renderer, base, rec->input.frame, hyps,
-                                                      rec->output.results, vp);
-        if (!files) return files.error();
+        auto pictures = pipeline::verification_pictures(*engine.renderer, rec->input.frame, hyps,
+                                                        rec->output.results, vp);
+        if (!pictures) return pictures.error();
+        auto overlay = encode_color_png(pictures->overlay);
+        if (!overlay) return overlay.error();
+        auto depth_error = encode_color_png(pictures->depth_error);
+        if (!depth_error) return depth_error.error();
+        rec->overlay = std::move(*overlay);
+        rec->depth_error = std::move(*depth_error);
         return {};
       });
-      Status st = done.get();
-      if (st) {
-        auto o = detail::read_file_bytes(base + "_overlay.png");
-        auto d = detail::read_file_bytes(base + "_depth_error.png");
-        if (o && d) rec->overlay = std::move(*o), rec->depth_error = std::move(*d);
-        else rec->picture_error = o ? d.message() : o.message();
-      } else {
-        rec->picture_error = st.message();
-      }
-      fs::remove(base + "_overlay.png", ec);
-      fs::remove(base + "_depth_error.png", ec);
+      if (Status st = done.get(); !st) rec->picture_error = st.message();
     }
     if (!rec->picture_error.empty()) return error(500, file + ": " + rec->picture_error);
     return bytes_response(file == "overlay.png" ? rec->overlay : rec->depth_error, "image/png");

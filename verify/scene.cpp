@@ -26,7 +26,7 @@ Status SceneParams::validate() const {
     return bad("max_penetration_m must be finite and >= 0");
   if (!(max_float_m >= 0) || !std::isfinite(max_float_m)) return bad("max_float_m must be finite and >= 0");
   if (support && (!support->normal.allFinite() || std::abs(support->normal.norm() - 1.0) > 1e-6 ||
-                  !std::isfinite(support->offset)))
+                  !std::isfinite(support->d)))
     return bad("support plane must have a finite unit normal and a finite offset");
   return {};
 }
@@ -34,7 +34,7 @@ Status SceneParams::validate() const {
 namespace {
 
 /// Lowest signed distance of the model's vertices to the plane at a pose (at most ~4000 vertices sampled).
-double lowest_point(const RenderModel& m, const Pose& T, const SupportPlane& plane) {
+double lowest_point(const RenderModel& m, const Pose& T, const Plane& plane) {
   const auto& v = m.levels.front().vertices;
   const size_t step = std::max<size_t>(1, v.size() / 4000);
   double lo = std::numeric_limits<double>::infinity();
@@ -95,7 +95,7 @@ Result<SceneProblem> make_scene_problem(SceneCells cells, const std::vector<Hypo
                                         const RenderModelLibrary& models,
                                         const std::vector<uint8_t>& individually_accepted,
                                         const std::vector<uint32_t>& rendered_px, const SceneParams& params,
-                                        const std::optional<SupportPlane>& support) {
+                                        const std::optional<Plane>& support) {
   if (Status s = params.validate(); !s) return s.error();
   const size_t n = hyps.size();
   if (cells.hypotheses != static_cast<int>(n) || individually_accepted.size() != n || rendered_px.size() != n)
@@ -268,9 +268,9 @@ SceneTerms compose_reference(const ObservedFrame& obs, const std::vector<TileRen
   return t;
 }
 
-std::optional<SupportPlane> estimate_support_plane(const ObservedFrame& obs, double tolerance_m, double min_fraction,
-                                                   int iterations, uint64_t seed) {
-  std::vector<Eigen::Vector3d> pts;
+std::optional<Plane> estimate_support_plane(const ObservedFrame& obs, double tolerance_m, double min_fraction,
+                                            int iterations, uint64_t seed) {
+  std::vector<Eigen::Vector3f> pts;  // about 20,000 measured pixels on a regular grid
   const int step = std::max(1, static_cast<int>(std::sqrt(obs.depth.width * obs.depth.height / 20000.0)));
   for (int v = 0; v < obs.depth.height; v += step)
     for (int u = 0; u < obs.depth.width; u += step) {
@@ -281,38 +281,14 @@ std::optional<SupportPlane> estimate_support_plane(const ObservedFrame& obs, dou
       pts.emplace_back(p[0], p[1], p[2]);
     }
   if (pts.size() < 30) return std::nullopt;
-  std::mt19937_64 rng(seed);
-  std::uniform_int_distribution<size_t> pick(0, pts.size() - 1);
-  Eigen::Vector3d best_n = Eigen::Vector3d::Zero();
-  double best_d = 0;
-  size_t best_count = 0;
-  for (int it = 0; it < iterations; ++it) {
-    const Eigen::Vector3d &a = pts[pick(rng)], &b = pts[pick(rng)], &c = pts[pick(rng)];
-    Eigen::Vector3d nrm = (b - a).cross(c - a);
-    if (nrm.norm() < 1e-9) continue;
-    nrm.normalize();
-    const double d = -nrm.dot(a);
-    size_t count = 0;
-    for (const auto& p : pts) count += std::abs(nrm.dot(p) + d) < tolerance_m;
-    if (count > best_count) best_count = count, best_n = nrm, best_d = d;
-  }
-  if (best_count < min_fraction * pts.size() || best_count < 3) return std::nullopt;
-  // Least-squares refinement on the inliers.
-  Eigen::Vector3d mean = Eigen::Vector3d::Zero();
-  std::vector<Eigen::Vector3d> in;
-  for (const auto& p : pts)
-    if (std::abs(best_n.dot(p) + best_d) < tolerance_m) in.push_back(p), mean += p;
-  mean /= static_cast<double>(in.size());
-  Eigen::Matrix3d cov = Eigen::Matrix3d::Zero();
-  for (const auto& p : in) cov += (p - mean) * (p - mean).transpose();
-  Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> es(cov);
-  Eigen::Vector3d nrm = es.eigenvectors().col(0).normalized();
-  double d = -nrm.dot(mean);
-  if (d < 0) nrm = -nrm, d = -d;  // the camera (origin) on the positive side: the normal points up at it
-  SupportPlane plane;
-  plane.normal = nrm;
-  plane.offset = d;
-  return plane;
+  PlaneParams pp;  // the one plane fit (core/plane.hpp), oriented towards the camera at the origin
+  pp.distance_threshold_m = tolerance_m;
+  pp.max_iterations = iterations;
+  pp.min_inliers = std::max<size_t>(3, static_cast<size_t>(std::ceil(min_fraction * static_cast<double>(pts.size()))));
+  pp.seed = static_cast<uint32_t>(seed);
+  auto fit = fit_plane_ransac(pts, pp);
+  if (!fit) return std::nullopt;
+  return fit->plane;
 }
 
 Status parse_support(const std::string& s, SceneParams& p) {
@@ -329,7 +305,7 @@ Status parse_support(const std::string& s, SceneParams& p) {
   if (!n.allFinite() || n.norm() < 1e-9 || !std::isfinite(v[3]))
     return Error{"the plane normal must be finite and non-zero (got '" + s + "')"};
   const double len = n.norm();
-  p.support = SupportPlane{n / len, v[3] / len};
+  p.support = Plane{n / len, v[3] / len};
   return {};
 }
 

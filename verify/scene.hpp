@@ -33,17 +33,11 @@
 
 #include "core/frame.hpp"
 #include "core/hypothesis.hpp"
+#include "core/plane.hpp"
 #include "render/render_model.hpp"
 #include "render/scene_cells.hpp"
 
 namespace hvs {
-
-/// A support plane n . x + d = 0 in the camera frame, n unit and pointing up (to the side objects stand on).
-struct SupportPlane {
-  Eigen::Vector3d normal = Eigen::Vector3d::UnitY() * -1.0;
-  double offset = 0;
-  double signed_distance(const Eigen::Vector3d& p) const { return normal.dot(p) + offset; }
-};
 
 struct SceneParams {
   ComposeParams compose;          ///< clutter_margin_m: "near a member's box" for L(X) [m]
@@ -58,9 +52,9 @@ struct SceneParams {
   /// ground truth of frame 2/2 has the sugar box and the potted-meat can 5 mm into each other (6 mm for the
   /// sugar box and the pitcher), more than 10 % of the sugar box's 2.3-cm half thickness.
   double box_margin_m = 0.008;
-  /// Support plane: given, or estimated from the frame when estimate_support is set (RANSAC, see
-  /// estimate_support_plane); no support terms without one.
-  std::optional<SupportPlane> support;
+  /// Support plane (core/plane.hpp: camera frame, normal up, towards the camera): given, or estimated from the frame
+  /// when estimate_support is set (estimate_support_plane); no support terms without one.
+  std::optional<Plane> support;
   bool estimate_support = false;
   double max_penetration_m = 0.015;  ///< a member whose lowest vertex is further below the plane is infeasible [m]
   double max_float_m = 0.02;         ///< lowest vertex higher than this above the plane: floating [m]
@@ -95,7 +89,7 @@ struct SceneProblem {
   std::vector<std::string> excluded_reason;     ///< why a hypothesis is not a candidate ("" for candidates)
   std::vector<Collision> collisions;            ///< between candidates
   std::vector<std::vector<int>> collides;       ///< adjacency of `collisions`
-  std::optional<SupportPlane> support;          ///< the plane used (given or estimated)
+  std::optional<Plane> support;          ///< the plane used (given or estimated)
   std::vector<uint8_t> floating;                ///< candidate floats above the plane
   std::vector<std::vector<int>> supporters;     ///< candidates that may carry a floating one
   std::vector<double> floating_cost;            ///< F(X) term of a floating candidate (rendered frame px)
@@ -108,7 +102,7 @@ Result<SceneProblem> make_scene_problem(SceneCells cells, const std::vector<Hypo
                                         const RenderModelLibrary& models,
                                         const std::vector<uint8_t>& individually_accepted,
                                         const std::vector<uint32_t>& rendered_px, const SceneParams& params,
-                                        const std::optional<SupportPlane>& support);
+                                        const std::optional<Plane>& support);
 
 /// The terms of subset `in` (in[h] != 0: h is a member) from the cells. Non-candidates must not be members.
 SceneTerms evaluate_scene(const SceneProblem& problem, const std::vector<uint8_t>& in);
@@ -121,7 +115,7 @@ SceneTerms compose_reference(const ObservedFrame& observed, const std::vector<Ti
 
 /// Dominant plane of the observed points by RANSAC (deterministic under `seed`): inliers within `tolerance_m`,
 /// nullopt when fewer than `min_fraction` of the measured points lie on one plane. Normal towards the camera.
-std::optional<SupportPlane> estimate_support_plane(const ObservedFrame& observed, double tolerance_m = 0.01,
+std::optional<Plane> estimate_support_plane(const ObservedFrame& observed, double tolerance_m = 0.01,
                                                    double min_fraction = 0.2, int iterations = 300,
                                                    uint64_t seed = 1);
 

@@ -18,12 +18,12 @@ Result<SceneVerification> verify_scene(EvidenceBackend& backend, const RenderMod
   if (!observed) return observed.error();
   // The support plane first: its points are never clutter (render/scene_cells.hpp).
   SceneParams used = scene;
-  std::optional<SupportPlane> support = scene.support;
+  std::optional<Plane> support = scene.support;
   if (!support && scene.estimate_support) support = estimate_support_plane(*observed);
   if (support) {
     used.compose.exclude_plane = true;
     for (int k = 0; k < 3; ++k) used.compose.plane[k] = static_cast<float>(support->normal[k]);
-    used.compose.plane[3] = static_cast<float>(support->offset);
+    used.compose.plane[3] = static_cast<float>(support->d);
   }
   auto measured = backend.score_scene(*observed, hyps, used.compose);
   if (!measured) return measured.error();

@@ -19,7 +19,7 @@
 #include <vector>
 
 #include "core/parallel.hpp"
-#include "match/detail/kdtree.hpp"
+#include "core/kdtree.hpp"
 
 namespace hvs::match::detail {
 

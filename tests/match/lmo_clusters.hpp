@@ -10,16 +10,16 @@
 namespace hvs::test {
 
 struct LmoClusters {
-  match::Plane plane;
+  Plane plane;
   std::vector<std::vector<Eigen::Vector3f>> clusters;  ///< camera frame [m], largest first
 };
 
 inline Result<LmoClusters> lmo_clusters(const Frame& f) {
   auto sparse = match::frame_points(f.depth, f.camera, 2);
   if (!sparse) return sparse.error();
-  match::PlaneParams pp;
+  PlaneParams pp;
   pp.distance_threshold_m = 0.012;
-  auto plane = match::fit_plane_ransac(sparse->points, pp);
+  auto plane = fit_plane_ransac(sparse->points, pp);
   if (!plane) return plane.error();
   auto above = match::segment_above_plane(f.depth, f.camera, plane->plane, {0.012, 0.35});
   if (!above) return above.error();

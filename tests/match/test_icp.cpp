@@ -3,6 +3,8 @@
 // (eager and on demand) and the stall rule.
 #include <gtest/gtest.h>
 
+#include "core/normals.hpp"
+
 #include <pcl/point_types.h>
 #include <pcl/registration/icp.h>
 
@@ -250,7 +252,7 @@ TEST(Icp, RecoversRandomTransformsOfTheBunnyThroughTheLookupTable) {
 TEST(Icp, Bun0ToBun4MatchesPcl) {
   const Model bun0 = load("bun0.pcd"), bun4 = load("bun4.pcd");
   // The same PCA normals (12 neighbours) for both implementations.
-  const auto n4 = pca_normals(bun4.positions, 12);
+  const auto n4 = estimate_normals(bun4.positions, 12);
   auto target = IcpTarget::create(bun4.positions, n4);
   ASSERT_TRUE(target.ok());
   IcpParams p;

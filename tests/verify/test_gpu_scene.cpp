@@ -86,7 +86,7 @@ TEST_F(GpuSceneTest, CellsEqualTheCpuReferenceWithTheSupportPlaneExcluded) {
   ComposeParams with, without;
   with.exclude_plane = true;
   for (int k = 0; k < 3; ++k) with.plane[k] = static_cast<float>(plane->normal[k]);
-  with.plane[3] = static_cast<float>(plane->offset);
+  with.plane[3] = static_cast<float>(plane->d);
   auto count_near = [](const SceneCells& c) {
     uint64_t n = 0;
     for (const Cell& cell : c.cells)

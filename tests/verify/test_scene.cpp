@@ -248,7 +248,7 @@ TEST(SceneSearch, SupportPlaneExcludesSinkingHypothesesAndPenalisesUnsupportedFl
   // plane directly; the boxes' bottoms are at y = 0.05 (camera y points down, so "up" is -y).
   s.observe({{1, at(0.0, 0.0, 0.5), 1}});
   SceneParams scene;
-  scene.support = SupportPlane{Eigen::Vector3d(0, -1, 0), 0.05};  // plane y = 0.05, normal up (-y)
+  scene.support = Plane{Eigen::Vector3d(0, -1, 0), 0.05};  // plane y = 0.05, normal up (-y)
   auto v = s.verify({{1, at(0.0, 0.0, 0.5), 1}, {1, at(0.0, 0.03, 0.5), 1}}, scene);
   ASSERT_TRUE(v.ok()) << v.message();
   EXPECT_TRUE(v->problem.candidate[0]);
@@ -378,7 +378,7 @@ TEST(SceneParamsTest, BadParametersAreNamed) {
   p.clutter_weight = -1;
   EXPECT_THAT(p.validate().message(), ::testing::HasSubstr("clutter_weight"));
   p = {};
-  p.support = SupportPlane{Eigen::Vector3d(0, 2, 0), 0};
+  p.support = Plane{Eigen::Vector3d(0, 2, 0), 0};
   EXPECT_THAT(p.validate().message(), ::testing::HasSubstr("unit normal"));
   SearchParams s;
   s.max_exhaustive = 40;

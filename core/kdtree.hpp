@@ -1,5 +1,5 @@
 #pragma once
-// Internal to match/: a nanoflann kD-tree over a vector of Eigen::Vector3f (the points are referenced, not
+// A nanoflann kD-tree over a vector of Eigen::Vector3f (Debian libnanoflann-dev, header-only) (the points are referenced, not
 // copied: keep them alive and unchanged while the tree is used).
 #include <nanoflann.hpp>
 
@@ -8,7 +8,7 @@
 #include <utility>
 #include <vector>
 
-namespace hvs::match::detail {
+namespace hvs {
 
 class KdTree {
  public:
@@ -56,4 +56,4 @@ class KdTree {
   std::unique_ptr<Index> index_;
 };
 
-}  // namespace hvs::match::detail
+}  // namespace hvs

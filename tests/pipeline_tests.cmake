@@ -1,0 +1,2 @@
+# pipeline/: recognize_image, the pictures (golden images) and the scene export, in-process.
+hvs_add_test(test_pipeline_recognize SOURCES pipeline/test_recognize.cpp LIBS GTest::gmock hvs::pipeline)
