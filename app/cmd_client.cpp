@@ -18,6 +18,7 @@
 #include "app/commands.hpp"
 #include "server/convert.hpp"
 #include "server/model_store.hpp"
+#include "pipeline/dataset_models.hpp"
 
 namespace fs = std::filesystem;
 
@@ -317,6 +318,141 @@ int run_score(const ClientCommandArgs& a, const ChannelOptions& co) {
   return failures ? 1 : 0;
 }
 
+/// The recognised objects of a response as BOP rows (what `hvs recognize --out` writes).
+void recognized_rows(const v1::RecognizeResponse& res, int scene_id, int im_id, double time_s,
+                     std::vector<BopResultRow>& out) {
+  for (const v1::Detection3D& d : res.detections()) {
+    if (d.results_size() == 0) continue;
+    const v1::ObjectHypothesisWithPose& h = d.results(0);
+    auto id = model_id_of(h.hypothesis().class_id(), "class_id");
+    auto pose = pose_of(h.transform(), "transform");
+    if (!id || !pose) continue;
+    BopResultRow row;
+    row.scene_id = scene_id, row.im_id = im_id, row.time = time_s;
+    row.hypothesis.model_id = *id;
+    row.hypothesis.T_cam_model = *pose;
+    row.hypothesis.prior_score = h.hypothesis().score();
+    out.push_back(row);
+  }
+}
+
+/// `hvs client recognize`: every image of a dataset (or --scene / --im-id) with its before frame (--before, else
+/// the scene's depth_before/) or the known world (--world-class-id, drawn at the camera pose of
+/// scene_camera.json) as one Recognize call each; writes the CSV `hvs recognize` writes.
+int run_recognize_remote(const ClientCommandArgs& a, const ChannelOptions& co) {
+  auto ds = open_bop_dataset(a.dataset);
+  if (!ds) return std::fprintf(stderr, "hvs client: %s\n", ds.message().c_str()), 2;
+  auto images = pipeline::dataset_images(*ds, a.scene, a.im_id);
+  if (!images) return std::fprintf(stderr, "hvs client: %s\n", images.message().c_str()), 2;
+  int failures = 0, done = 0;
+  for (const auto& [file, message] : images->problems) {
+    std::fprintf(stderr, "hvs client: %s\n", message.c_str());
+    ++failures;
+  }
+  if (!a.before.empty() && images->cameras.size() != 1)
+    return std::fprintf(stderr,
+                        "hvs client: --before %s is the before frame of one image, but %zu images are selected: "
+                        "choose one with --scene and --im-id\n",
+                        a.before.c_str(), images->cameras.size()),
+           2;
+  std::vector<std::string> class_ids;
+  if (!a.models.empty()) {
+    std::stringstream in(a.models);
+    for (std::string item; std::getline(in, item, ',');) class_ids.push_back(item);
+  }
+  auto stub = v1::HypothesisVerifier::NewStub(make_channel(co));
+  std::vector<BopResultRow> rows;
+  std::string report = "[";
+  FrameEncoding enc;
+  enc.depth_png = a.depth_png;
+  for (const auto& [key, cam] : images->cameras) {
+    const auto [scene_id, im_id] = key;
+    auto skip = [&, scene_id = scene_id, im_id = im_id](const std::string& why) {
+      std::fprintf(stderr, "hvs client: scene %d image %d skipped: %s\n", scene_id, im_id, why.c_str());
+      ++failures;
+    };
+    char id[64];
+    std::snprintf(id, sizeof id, "%06d_%06d", scene_id, im_id);
+    auto frame = load_bop_frame(*ds, scene_id, im_id);
+    if (!frame) {
+      skip(frame.message());
+      continue;
+    }
+    v1::RecognizeRequest req;
+    req.set_request_id(id);
+    if (Status s = to_proto(*frame, id, enc, req.mutable_frame()); !s) {
+      skip(s.message());
+      continue;
+    }
+    const std::string before_path = pipeline::before_frame_path(*ds, scene_id, im_id, a.before);
+    if (!before_path.empty()) {
+      auto depth = read_depth_png(before_path, cam.depth_scale);
+      if (!depth) {
+        skip(before_path + ": " + depth.message());
+        continue;
+      }
+      Frame before;
+      before.camera = frame->camera;
+      before.depth = std::move(*depth);
+      FrameEncoding benc = enc;
+      if (Status s = to_proto(before, std::string(id) + "_before", benc, req.mutable_before()); !s) {
+        skip(before_path + ": " + s.message());
+        continue;
+      }
+    }
+    if (!a.world_class_id.empty()) {
+      req.set_world_class_id(a.world_class_id);
+      if (cam.T_cam_world) to_proto(*cam.T_cam_world, req.mutable_world_to_camera());
+    }
+    for (const std::string& c : class_ids) req.mutable_options()->add_class_ids(c);
+    const auto t0 = Clock::now();
+    v1::RecognizeResponse res;
+    grpc::Status st;
+    for (int attempt = 0; attempt < 4; ++attempt) {  // beyond gRPC's own retries: a server that went away
+      grpc::ClientContext ctx;
+      prepare_context(ctx, co, a.deadline_s, id);
+      res.Clear();
+      st = stub->Recognize(&ctx, req, &res);
+      if (st.error_code() != grpc::UNAVAILABLE) break;
+      std::this_thread::sleep_for(std::chrono::milliseconds(100 << attempt));
+    }
+    const double dt = std::chrono::duration<double>(Clock::now() - t0).count();
+    if (!st.ok()) {
+      std::fprintf(stderr, "hvs client: scene %d image %d: %s\n", scene_id, im_id, status_text(st).c_str());
+      ++failures;
+      continue;
+    }
+    ++done;
+    recognized_rows(res, scene_id, im_id, dt, rows);
+    std::printf("scene %d image %d: %s, %d segment(s), %u candidate(s), %d object(s) recognized, %.2f s (server %.2f s, "
+                "device %s)\n",
+                scene_id, im_id, res.segmentation().c_str(), res.segments_size(), res.candidates(),
+                res.detections_size(), dt, res.timing().total_s(), res.device().c_str());
+    if (!a.report.empty()) {
+      v1::RecognizeResponse shown = res;
+      shown.clear_scene_glb();
+      std::string js;
+      google::protobuf::util::JsonPrintOptions jo;
+      jo.preserve_proto_field_names = true;
+      (void)google::protobuf::util::MessageToJsonString(shown, &js, jo);
+      report += (report.size() > 1 ? ",\n" : "\n") + js;
+    }
+  }
+  std::fflush(stdout);
+  if (!a.out.empty()) {
+    std::error_code ec;
+    if (fs::path(a.out).has_parent_path()) fs::create_directories(fs::path(a.out).parent_path(), ec);
+    if (Status s = write_bop_results(a.out, rows); !s) {
+      std::fprintf(stderr, "hvs client: %s\n", s.message().c_str());
+      ++failures;
+    }
+  }
+  if (!a.report.empty()) std::ofstream(a.report) << report << "\n]\n";
+  std::fprintf(stderr, "hvs client: %d of %zu image(s) recognized, %zu object(s), %d problem(s)\n", done,
+               images->cameras.size(), rows.size(), failures);
+  return done == 0 ? 2 : (failures ? 1 : 0);
+}
+
 int run_upload(const ClientCommandArgs& a, const ChannelOptions& co) {
   auto bytes = read_file(a.model_file, "--model");
   if (!bytes) return std::fprintf(stderr, "hvs client: %s\n", bytes.message().c_str()), 2;
@@ -376,6 +512,7 @@ int run_client(const ClientCommandArgs& a) {
   if (a.action == "score") return run_score(a, *co);
   if (a.action == "upload") return run_upload(a, *co);
   if (a.action == "models") return run_models(a, *co);
+  if (a.action == "recognize") return run_recognize_remote(a, *co);
   std::fprintf(stderr, "hvs client: unknown action '%s'\n", a.action.c_str());
   return 2;
 }

@@ -142,39 +142,14 @@ int run_recognize(const RecognizeCommandArgs& args) {
   }
 
   // The images: every scene folder with a scene_camera.json, every im_id in it.
-  std::map<std::pair<int, int>, BopCameraEntry> cameras;
-  {
-    std::vector<int> scenes = dataset->scene_ids();
-    if (args.scene >= 0) {
-      if (std::find(scenes.begin(), scenes.end(), args.scene) == scenes.end())
-        return problem({dataset->scene_dir(args.scene), 0, args.scene, -1,
-                        dataset->scene_dir(args.scene) + ": no such scene folder"}),
-               finish(0);
-      scenes = {args.scene};
-    }
-    for (int scene : scenes) {
-      const std::string path = dataset->scene_dir(scene) + "/scene_camera.json";
-      if (!fs::exists(path)) {
-        if (args.scene >= 0) problem({path, 0, scene, -1, path + ": missing"});
-        continue;
-      }
-      auto cams = read_scene_camera(path);
-      if (!cams) {
-        problem({path, 0, scene, -1, cams.message()});
-        continue;
-      }
-      for (auto& [im, cam] : *cams)
-        if (args.im_id < 0 || im == args.im_id) cameras.emplace(std::pair{scene, im}, cam);
-    }
-  }
-  if (cameras.empty()) {
-    std::string what = args.dataset + ": no images";
-    if (args.scene >= 0) what += " in scene " + std::to_string(args.scene);
-    if (args.im_id >= 0) what += " with im_id " + std::to_string(args.im_id);
-    problem({args.dataset, 0, args.scene, args.im_id, what});
+  auto selected = dataset_images(*dataset, args.scene, args.im_id);
+  if (!selected) {
+    problem({args.dataset, 0, args.scene, args.im_id, selected.message()});
     (void)write_bop_results(args.out, {});
     return finish(0);
   }
+  for (const auto& [file, message] : selected->problems) problem({file, 0, -1, -1, message});
+  const std::map<std::pair<int, int>, BopCameraEntry>& cameras = selected->cameras;
   if (!args.before.empty() && cameras.size() != 1) {
     problem({args.before, 0, -1, -1,
              "--before " + args.before + " is the before frame of one image, but " + std::to_string(cameras.size()) +
@@ -253,13 +228,8 @@ int run_recognize(const RecognizeCommandArgs& args) {
       continue;
     }
     // The before frame: --before, else the scene's depth_before/IM.png when there is one.
-    char name[32];
-    std::snprintf(name, sizeof name, "%06d.png", im.im_id);
-    std::string before_path = args.before;
-    if (before_path.empty()) {
-      const fs::path p = fs::path(dataset->scene_dir(im.scene_id)) / "depth_before" / name;
-      if (fs::exists(p)) before_path = p.string();
-    } else if (!fs::exists(before_path)) {
+    const std::string before_path = before_frame_path(*dataset, im.scene_id, im.im_id, args.before);
+    if (!args.before.empty() && !fs::exists(before_path)) {
       im.method = "change_detection", im.source = before_path;
       im.load_s = seconds_since(t_image);
       fail(before_path, before_path + ": the before frame does not exist");

@@ -93,7 +93,7 @@ struct ServeCommandArgs {
 };
 
 struct ClientCommandArgs {
-  std::string action;                      ///< verify | stream | score | upload | models
+  std::string action;                      ///< verify | stream | score | upload | models | recognize
   std::string server;                      ///< gRPC target: host:port, ipv4:a:p,b:q, dns:///name:port
   std::string token_file;
   std::string tls_ca;                      ///< PEM: connect with TLS, trusting this CA
@@ -107,6 +107,9 @@ struct ClientCommandArgs {
   int repeat = 1;                          ///< stream: send the images this many times
   double fps = 0;                          ///< stream: frames per second; 0 = as fast as possible
   std::string model_file, class_id;        ///< upload
+  std::string before;                      ///< recognize: depth PNG of the scene before (one image); "" = depth_before/
+  std::string world_class_id;              ///< recognize: the known world, a model the server has
+  std::string models;                      ///< recognize: only these class ids, comma-separated; "" = all
   bool depth_png = false;                  ///< send depth as 16-bit PNG (0.1 mm) instead of raw float
   bool progress = true;
 };

@@ -122,20 +122,22 @@ int main(int argc, char** argv) {
   sv->add_option("--three-dir", serve.three_dir, "three.js from npm (default: the source tree's .cache/node)");
 
   hvs::app::ClientCommandArgs client;
-  auto* cl = app.add_subcommand("client", "call a running `hvs serve`: verify, stream, score, upload, models");
-  cl->add_option("action", client.action, "verify | stream | score | upload | models")
+  auto* cl = app.add_subcommand("client", "call a running `hvs serve`: verify, stream, score, recognize, upload, models");
+  cl->add_option("action", client.action, "verify | stream | score | recognize | upload | models")
       ->required()
-      ->check(CLI::IsMember({"verify", "stream", "score", "upload", "models"}));
+      ->check(CLI::IsMember({"verify", "stream", "score", "recognize", "upload", "models"}));
   cl->add_option("--server", client.server,
                  "gRPC target: host:port, ipv4:h1:p1,h2:p2 (round_robin over them) or dns:///name:port")
       ->required();
   cl->add_option("--token-file", client.token_file, "file whose first line is the bearer token");
   cl->add_option("--tls-ca", client.tls_ca, "PEM CA: connect with TLS and trust certificates it signed");
   cl->add_option("--tls-server-name", client.tls_server_name, "name expected in the server certificate");
-  cl->add_option("--dataset", client.dataset, "BOP dataset root (verify, stream, score)");
+  cl->add_option("--dataset", client.dataset, "BOP dataset root (verify, stream, score, recognize)");
   cl->add_option("--hypotheses", client.hypotheses, "BOP results CSV (verify, stream, score)");
-  cl->add_option("--out", client.out, "verify: results CSV of the accepted hypotheses (as `hvs verify --out`)");
-  cl->add_option("--report", client.report, "verify: the responses as JSON");
+  cl->add_option("--out", client.out,
+                 "verify / recognize: results CSV of the accepted hypotheses or recognised objects (as `hvs verify` / "
+                 "`hvs recognize --out`)");
+  cl->add_option("--report", client.report, "verify / recognize: the responses as JSON");
   cl->add_option("--scene", client.scene, "only this scene_id")->check(CLI::NonNegativeNumber);
   cl->add_option("--im-id", client.im_id, "only this im_id")->check(CLI::NonNegativeNumber);
   cl->add_option("--search", client.search, "scene search: exhaustive, greedy, ga or none")
@@ -148,6 +150,13 @@ int main(int argc, char** argv) {
   cl->add_option("--fps", client.fps, "stream: frames per second (0 = as fast as possible)");
   cl->add_option("--model", client.model_file, "upload: the model file (.ply in mm as BOP, or .glb)");
   cl->add_option("--class-id", client.class_id, "upload: the model id (default: the file stem, obj_XXXXXX)");
+  cl->add_option("--before", client.before,
+                 "recognize: depth PNG of the scene before the objects came (one image); default the scene's "
+                 "depth_before/ when present");
+  cl->add_option("--world-class-id", client.world_class_id,
+                 "recognize: the model (uploaded before) that is the fixed surroundings, drawn at scene_camera.json's "
+                 "cam_R_w2c / cam_t_w2c");
+  cl->add_option("--models", client.models, "recognize: only these class ids, comma-separated (default: every model)");
   cl->add_flag("--depth-png", client.depth_png, "send depth as 16-bit PNG (0.1 mm units) instead of raw float");
 
   CLI11_PARSE(app, argc, argv);

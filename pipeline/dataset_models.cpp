@@ -5,6 +5,7 @@
 #include <nlohmann/json.hpp>
 #include <opencv2/imgcodecs.hpp>
 
+#include <algorithm>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
@@ -29,6 +30,46 @@ LoadedModels load_dataset_models(const BopDataset& dataset, const std::set<int>&
 
 std::set<int> dataset_model_ids(const BopDataset& dataset) {
   return model_ids_in((fs::path(dataset.root) / "models").string());
+}
+
+Result<DatasetImages> dataset_images(const BopDataset& dataset, int scene, int im_id) {
+  DatasetImages out;
+  std::vector<int> scenes = dataset.scene_ids();
+  if (scene >= 0) {
+    if (std::find(scenes.begin(), scenes.end(), scene) == scenes.end())
+      return Error{dataset.scene_dir(scene) + ": no such scene folder", ErrorCode::NotFound};
+    scenes = {scene};
+  }
+  for (int s : scenes) {
+    const std::string path = dataset.scene_dir(s) + "/scene_camera.json";
+    if (!fs::exists(path)) {
+      if (scene >= 0) out.problems.emplace_back(path, path + ": missing");
+      continue;
+    }
+    auto cams = read_scene_camera(path);
+    if (!cams) {
+      out.problems.emplace_back(path, cams.message());
+      continue;
+    }
+    for (auto& [im, cam] : *cams)
+      if (im_id < 0 || im == im_id) out.cameras.emplace(std::pair{s, im}, cam);
+  }
+  if (out.cameras.empty()) {
+    std::string what = dataset.root + ": no images";
+    if (scene >= 0) what += " in scene " + std::to_string(scene);
+    if (im_id >= 0) what += " with im_id " + std::to_string(im_id);
+    for (const auto& [file, message] : out.problems) what += "; " + message;
+    return Error{what, ErrorCode::NotFound};
+  }
+  return out;
+}
+
+std::string before_frame_path(const BopDataset& dataset, int scene_id, int im_id, const std::string& given) {
+  if (!given.empty()) return given;
+  char name[32];
+  std::snprintf(name, sizeof name, "%06d.png", im_id);
+  const fs::path p = fs::path(dataset.scene_dir(scene_id)) / "depth_before" / name;
+  return fs::exists(p) ? p.string() : std::string();
 }
 
 Result<std::pair<int, int>> image_size(const BopDataset& dataset, int scene_id, int im_id) {

@@ -21,7 +21,7 @@ add_library(hvs::http ALIAS hvs_http)
 find_package(OpenSSL REQUIRED)
 # hvs_server: the transport -- service, scheduler, model store, web view, client helpers. The commands that run
 # them (`hvs serve`, `hvs client`) are app/'s.
-add_library(hvs_server STATIC model_store.cpp scheduler.cpp service.cpp client.cpp web_view.cpp)
+add_library(hvs_server STATIC model_store.cpp scheduler.cpp service.cpp service_recognize.cpp client.cpp web_view.cpp)
 target_include_directories(hvs_server PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(hvs_server
   PUBLIC hvs_convert hvs::proto hvs::http hvs::pipeline gRPC::grpc++

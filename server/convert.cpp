@@ -348,6 +348,47 @@ Checked<VerifyInput> verify_input_of(const v1::VerifyRequest& r, const RequestLi
   return in;
 }
 
+Checked<RecognizeWireInput> recognize_input_of(const v1::RecognizeRequest& r, const RequestLimits& limits) {
+  RecognizeWireInput in;
+  in.request_id = r.request_id();
+  if (!r.has_frame()) return bad("frame", "missing");
+  in.frame_id = r.frame().header().frame_id();
+  auto frame = frame_of(r.frame(), limits);
+  if (!frame) return frame.problem();
+  in.frame = std::move(*frame);
+  if (r.has_before()) {
+    v1::Frame before = r.before();
+    if (!before.has_camera_info()) *before.mutable_camera_info() = r.frame().camera_info();  // the same camera
+    auto b = frame_of(before, limits, "before");
+    if (!b) return b.problem();
+    if (b->depth.width != in.frame.depth.width || b->depth.height != in.frame.depth.height)
+      return bad("before.depth", "the before frame is " + std::to_string(b->depth.width) + "x" +
+                                     std::to_string(b->depth.height) + " but the frame is " +
+                                     std::to_string(in.frame.depth.width) + "x" + std::to_string(in.frame.depth.height));
+    in.before = std::make_shared<const DepthImage>(std::move(b->depth));
+    in.has_before = true;
+  }
+  if (r.has_world_to_camera()) {
+    auto T = pose_of(r.world_to_camera(), "world_to_camera");
+    if (!T) return T.problem();
+    in.T_cam_world = *T;
+    in.has_world_to_camera = true;
+  }
+  if (!r.world_class_id().empty()) {
+    auto id = model_id_of(r.world_class_id(), "world_class_id");
+    if (!id) return id.problem();
+    in.world_model_id = *id;
+    in.has_world = true;
+  }
+  for (int i = 0; i < r.options().class_ids_size(); ++i) {
+    auto id = model_id_of(r.options().class_ids(i), "options.class_ids[" + std::to_string(i) + "]");
+    if (!id) return id.problem();
+    in.model_ids.insert(*id);
+  }
+  in.return_scene_glb = r.options().return_scene_glb();
+  return in;
+}
+
 Checked<ScorePoseInput> score_pose_input_of(const v1::ScorePoseRequest& r, const RequestLimits& limits) {
   ScorePoseInput in;
   in.request_id = r.request_id();

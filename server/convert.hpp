@@ -3,6 +3,9 @@
 // field by field here: every failure names the field ("frame.depth.raw.step: ..."), so the service can answer
 // INVALID_ARGUMENT (or RESOURCE_EXHAUSTED for the caps) with it. Nothing here touches the device.
 #include <Eigen/Core>
+#include <memory>
+#include <optional>
+#include <set>
 #include <string>
 #include <variant>
 #include <vector>
@@ -93,6 +96,25 @@ struct ScorePoseInput {
   int pixel_stride = 1;
 };
 Checked<ScorePoseInput> score_pose_input_of(const v1::ScorePoseRequest& r, const RequestLimits& limits);
+
+/// A Recognize request (or one message of a RecognizeStream). The stream keeps `before`, `T_cam_world` and
+/// `world_model_id` from earlier messages: the `has_*` flags say which this message set.
+struct RecognizeWireInput {
+  std::string request_id;
+  std::string frame_id;
+  Frame frame;
+  std::shared_ptr<const DepthImage> before;  ///< the before frame's depth, the frame's size; null = none
+  bool has_before = false;
+  std::optional<Pose> T_cam_world;           ///< from world_to_camera
+  bool has_world_to_camera = false;
+  int world_model_id = -1;                   ///< from world_class_id; -1 = none
+  bool has_world = false;
+  std::set<int> model_ids;                   ///< options.class_ids; empty = every model but the world
+  bool return_scene_glb = false;
+};
+/// Errors: INVALID_ARGUMENT (bad frame or before frame, a before frame of another size, a bad pose or class id),
+/// RESOURCE_EXHAUSTED (a frame above max_pixels). Whether the models exist is the service's to check (NOT_FOUND).
+Checked<RecognizeWireInput> recognize_input_of(const v1::RecognizeRequest& r, const RequestLimits& limits);
 
 struct ScanInput {
   std::string scan_id;

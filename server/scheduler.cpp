@@ -58,6 +58,9 @@ uint64_t frame_hash(const Frame& f) {
 struct Scheduler::EngineState {
   std::shared_ptr<const ModelSet> models;
   pipeline::Engine engine;
+  /// The generators' form of the models that recognition has looked for so far (built on first use: a server that
+  /// only verifies never pays for it). Points into `models`.
+  std::map<int, pipeline::MatchModel> match;
 };
 
 namespace {
@@ -263,6 +266,8 @@ void Scheduler::run_batch(std::vector<std::unique_ptr<Pending>>& batch) {
   }
   if (live.empty()) return;
 
+  if (live.front()->job.recognize) return run_recognition(*live.front(), t0);  // alone: never merged
+
   EvidenceBackend& backend = *engine_->engine.backend;
   const VerifyInput& first = live.front()->job.input;
   VerifyParams vp;
@@ -333,6 +338,69 @@ void Scheduler::run_batch(std::vector<std::unique_ptr<Pending>>& batch) {
   ++stats_.batches;
   if (live.size() > 1) stats_.merged_requests += live.size();
   if (on_batch_) on_batch_(static_cast<int>(live.size()), total_hyps, dt);
+}
+
+void Scheduler::run_recognition(Pending& p, Clock::time_point t0) {
+  const RecognizeWireInput& in = *p.job.recognize;
+  const ModelSet& models = *engine_->models;
+  // The models to look for: those asked for, else every model of the set but the world.
+  std::set<int> ids = in.model_ids;
+  if (ids.empty())
+    for (const auto& [id, m] : models.models)
+      if (id != in.world_model_id) ids.insert(id);
+  std::vector<const Model*> todo;
+  for (int id : ids) {
+    const StoredModel* m = models.find(id);
+    if (!m) {
+      p.promise.set_value({JobCode::NotFound, "options.class_ids: unknown model " + class_id_of(id), {}});
+      return;
+    }
+    if (!engine_->match.count(id)) todo.push_back(&m->model);
+  }
+  if (in.world_model_id >= 0 && !models.find(in.world_model_id)) {
+    p.promise.set_value({JobCode::NotFound, "world_class_id: unknown model " + class_id_of(in.world_model_id), {}});
+    return;
+  }
+  if (!todo.empty()) {
+    std::map<int, std::string> problems;
+    auto made = pipeline::prepare_match_models(todo, params_.recognize.recognize, &problems);
+    for (auto& [id, m] : made) engine_->match.emplace(id, std::move(m));
+    if (!problems.empty()) {
+      p.promise.set_value({JobCode::InvalidArgument, "model " + class_id_of(problems.begin()->first) +
+                                                         " cannot be used for recognition: " + problems.begin()->second,
+                           {}});
+      return;
+    }
+  }
+  pipeline::RecognizeInput rin;
+  rin.frame = &in.frame;
+  rin.T_cam_world = in.T_cam_world;
+  rin.before = in.before.get();
+  rin.before_name = "before";
+  rin.world_model_id = in.world_model_id;
+  rin.world_name = "world_class_id " + class_id_of(in.world_model_id);
+  rin.model_ids = ids;
+  auto im = std::make_shared<pipeline::RecognizedImage>();
+  Status st = pipeline::recognize_image(*im, rin, engine_->engine, models.library, engine_->match, params_.recognize);
+  const double dt = std::chrono::duration<double>(Clock::now() - t0).count();
+  if (!st) {
+    if (st.error().code == ErrorCode::DeviceLost) device_lost_ = true;
+    p.promise.set_value({job_code_of(st.error().code, device_lost_), st.message(), {}});
+    return;
+  }
+  const int n = static_cast<int>(im->results.size());
+  JobOutput out;
+  out.results = im->results;
+  out.recognition = std::move(im);
+  out.models = engine_->models;
+  out.queue_s = std::chrono::duration<double>(t0 - p.enqueued).count();
+  out.verify_s = dt;
+  out.batch_hypotheses = n;
+  out.device = device_name_;
+  p.promise.set_value({JobCode::Ok, "", std::move(out)});
+  ++stats_.jobs_done;
+  ++stats_.batches;
+  if (on_batch_) on_batch_(1, n, dt);
 }
 
 }  // namespace hvs::server

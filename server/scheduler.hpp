@@ -1,6 +1,6 @@
 #pragma once
-// The device side of the service: a bounded queue of verification jobs and one worker per device that owns
-// the evidence engine. Jobs that score independent verdicts (ScorePose, Verify with search "none") on the
+// The device side of the service: a bounded queue of verification and recognition jobs and one worker per
+// device that owns the evidence engine (and, for recognition, the models' ICP / point-pair tables). Jobs that score independent verdicts (ScorePose, Verify with search "none") on the
 // same frame (same pixels, camera and stride) are merged into one device batch: the worker waits at most
 // `batch_wait_s` after the first of them for others to join. Scene searches run one request at a time.
 // No gRPC here: the service (server/service.cpp) maps JobCode to grpc::StatusCode.
@@ -17,6 +17,7 @@
 #include <vector>
 
 #include "pipeline/backend.hpp"
+#include "pipeline/recognize.hpp"
 #include "server/convert.hpp"
 #include "server/model_store.hpp"
 #include "verify/verifier.hpp"
@@ -33,6 +34,7 @@ struct SchedulerParams {
   int queue_capacity = 64;      ///< jobs waiting for the device; beyond: ResourceExhausted
   double batch_wait_s = 0.002;  ///< how long a mergeable job waits for others to join its batch [s]
   int max_batch_hypotheses = 2048;  ///< hypotheses in one merged batch
+  pipeline::RecognizeSettings recognize;  ///< what Recognize runs with (`hvs serve --params`)
 };
 
 enum class JobCode { Ok, InvalidArgument, NotFound, ResourceExhausted, Unavailable, DeadlineExceeded, Cancelled,
@@ -47,6 +49,7 @@ struct JobOutput {
   std::vector<HypothesisResult> results;   ///< ranked (verify_hypotheses / verify_scene order)
   std::optional<SceneVerification> scene;  ///< scene search only
   std::shared_ptr<const ModelSet> models;  ///< the set it was verified with
+  std::shared_ptr<const pipeline::RecognizedImage> recognition;  ///< a recognition job's result
   double queue_s = 0, verify_s = 0;
   int batch_requests = 1, batch_hypotheses = 0;
   std::string device;
@@ -59,7 +62,8 @@ struct JobOutcome {
 };
 
 struct Job {
-  VerifyInput input;
+  VerifyInput input;                                   ///< a verification (ScorePose, Verify)
+  std::shared_ptr<const RecognizeWireInput> recognize;  ///< or, when set, a recognition (Recognize); never merged
   Clock::time_point deadline = Clock::time_point::max();
   std::function<bool()> cancelled;  ///< the caller gave up (checked before the job starts); may be empty
 };
@@ -104,6 +108,7 @@ class Scheduler {
   Scheduler() = default;
   void run();
   void run_batch(std::vector<std::unique_ptr<Pending>>& batch);
+  void run_recognition(Pending& p, Clock::time_point t0);
   Status ensure_engine();
 
   SchedulerParams params_;

@@ -1,5 +1,7 @@
 #include "server/service.hpp"
 
+#include "server/service_call.hpp"
+
 #include <openssl/crypto.h>
 
 #include <chrono>
@@ -14,45 +16,8 @@
 #include "match/world_segmentation.hpp"
 
 namespace hvs::server {
-namespace {
 
 using nlohmann::json;
-
-double since(Clock::time_point t) { return std::chrono::duration<double>(Clock::now() - t).count(); }
-
-
-const char* code_name(grpc::StatusCode c) {
-  switch (c) {
-    case grpc::OK: return "OK";
-    case grpc::CANCELLED: return "CANCELLED";
-    case grpc::UNKNOWN: return "UNKNOWN";
-    case grpc::INVALID_ARGUMENT: return "INVALID_ARGUMENT";
-    case grpc::DEADLINE_EXCEEDED: return "DEADLINE_EXCEEDED";
-    case grpc::NOT_FOUND: return "NOT_FOUND";
-    case grpc::ALREADY_EXISTS: return "ALREADY_EXISTS";
-    case grpc::PERMISSION_DENIED: return "PERMISSION_DENIED";
-    case grpc::RESOURCE_EXHAUSTED: return "RESOURCE_EXHAUSTED";
-    case grpc::FAILED_PRECONDITION: return "FAILED_PRECONDITION";
-    case grpc::ABORTED: return "ABORTED";
-    case grpc::OUT_OF_RANGE: return "OUT_OF_RANGE";
-    case grpc::UNIMPLEMENTED: return "UNIMPLEMENTED";
-    case grpc::INTERNAL: return "INTERNAL";
-    case grpc::UNAVAILABLE: return "UNAVAILABLE";
-    case grpc::DATA_LOSS: return "DATA_LOSS";
-    case grpc::UNAUTHENTICATED: return "UNAUTHENTICATED";
-    default: return "UNKNOWN";
-  }
-}
-
-grpc::Status problem_status(const WireProblem& p) { return {to_grpc(p.code), p.text()}; }
-
-std::string metadata(const grpc::ServerContext* ctx, const std::string& key) {
-  auto it = ctx->client_metadata().find(key);
-  if (it == ctx->client_metadata().end()) return {};
-  return std::string(it->second.data(), it->second.size());
-}
-
-}  // namespace
 
 grpc::StatusCode to_grpc(JobCode c) {
   switch (c) {
@@ -102,39 +67,6 @@ void AccessLog::write(const std::string& line) {
   std::fflush(out_);
 }
 
-/// Bookkeeping of one RPC: in-flight count, metrics and the access-log line, written when it ends.
-struct VerifierService::Call {
-  VerifierService& s;
-  grpc::ServerContext* ctx;
-  const char* method;
-  Clock::time_point t0 = Clock::now();
-  json extra = json::object();
-  std::string peer;
-  Call(VerifierService& service, grpc::ServerContext* c, const char* m)
-      : s(service), ctx(c), method(m), peer(c->peer()) {
-    ++s.in_flight_;
-  }
-  grpc::Status done(grpc::Status st) {
-    const double dt = since(t0);
-    const char* code = code_name(st.error_code());
-    s.metrics_.counter("hvs_rpc_requests_total", "RPCs handled, by method and status code",
-                       {{"method", method}, {"code", code}})
-        .inc();
-    s.metrics_.histogram("hvs_rpc_latency_seconds", "RPC latency in the server, by method", {{"method", method}})
-        .observe(dt);
-    if (s.log_) {
-      json j = {{"time", utc_timestamp()}, {"method", method}, {"code", code}, {"seconds", dt}, {"peer", peer}};
-      const std::string rid = metadata(ctx, "x-request-id");
-      if (!rid.empty()) j["x_request_id"] = rid;
-      for (auto& [k, v] : extra.items()) j[k] = v;
-      if (!st.ok()) j["error"] = st.error_message();
-      s.log_->write(j.dump(-1, ' ', false, json::error_handler_t::replace));
-    }
-    --s.in_flight_;
-    return st;
-  }
-};
-
 VerifierService::VerifierService(ServiceParams params, ModelStore& store, Scheduler& scheduler,
                                  MetricsRegistry& metrics, AccessLog* log)
     : params_(std::move(params)), store_(store), scheduler_(scheduler), metrics_(metrics), log_(log) {}
@@ -162,6 +94,12 @@ grpc::Status VerifierService::check_models(const std::vector<WireHypothesis>& hy
 }
 
 JobOutcome VerifierService::run_job(grpc::ServerContext* ctx, VerifyInput input) {
+  Job job;
+  job.input = std::move(input);
+  return run_job(ctx, std::move(job));
+}
+
+JobOutcome VerifierService::run_job(grpc::ServerContext* ctx, Job job) {
   // The call's deadline on the steady clock (gRPC gives it on the system clock).
   const auto sys_deadline = ctx->deadline();
   Clock::time_point deadline = Clock::now() + std::chrono::duration_cast<Clock::duration>(
@@ -171,8 +109,6 @@ JobOutcome VerifierService::run_job(grpc::ServerContext* ctx, VerifyInput input)
     deadline = std::min(deadline, Clock::now() + std::chrono::duration_cast<Clock::duration>(left));
   }
   auto abandoned = std::make_shared<std::atomic<bool>>(false);
-  Job job;
-  job.input = std::move(input);
   job.deadline = deadline;
   job.cancelled = [abandoned] { return abandoned->load(); };
   std::future<JobOutcome> f = scheduler_.submit(std::move(job));

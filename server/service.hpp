@@ -34,12 +34,14 @@ class AccessLog {
   FILE* out_;
 };
 
-/// Who watches the verified world (the web view): told about every verified frame and labelled scan.
+/// Who watches the verified world (the web view): told about every verified or recognised frame and labelled scan.
 /// Called on the RPC threads, after the response is built; must be quick and thread-safe.
 class ViewSink {
  public:
   virtual ~ViewSink() = default;
   virtual void frame_verified(const VerifyInput& in, const JobOutput& out, uint64_t sequence) = 0;
+  /// A recognised frame (Recognize, RecognizeStream): out.recognition holds segments, candidates and objects.
+  virtual void frame_recognized(const RecognizeWireInput& in, const JobOutput& out, uint64_t sequence) = 0;
   virtual void scan_labelled(const ScanInput& in, const std::string& world_class_id,
                              const v1::ScanResponse& res) = 0;
 };
@@ -64,6 +66,10 @@ class VerifierService final : public v1::HypothesisVerifier::Service {
                          v1::ScorePoseResponse* res) override;
   grpc::Status ScanStream(grpc::ServerContext* ctx,
                           grpc::ServerReaderWriter<v1::ScanResponse, v1::ScanRequest>* stream) override;
+  grpc::Status Recognize(grpc::ServerContext* ctx, const v1::RecognizeRequest* req,
+                         v1::RecognizeResponse* res) override;
+  grpc::Status RecognizeStream(grpc::ServerContext* ctx,
+                               grpc::ServerReaderWriter<v1::RecognizeStreamResult, v1::RecognizeRequest>* stream) override;
   grpc::Status UploadModel(grpc::ServerContext* ctx, grpc::ServerReader<v1::ModelChunk>* reader,
                            v1::ModelInfo* res) override;
   grpc::Status ListModels(grpc::ServerContext* ctx, const v1::ListModelsRequest* req,
@@ -74,6 +80,10 @@ class VerifierService final : public v1::HypothesisVerifier::Service {
   grpc::Status admit(grpc::ServerContext* ctx) const;
   /// Runs a verification job and waits for it, honouring the call's deadline and cancellation.
   JobOutcome run_job(grpc::ServerContext* ctx, VerifyInput input);
+  JobOutcome run_job(grpc::ServerContext* ctx, Job job);
+  /// Recognize and each frame of RecognizeStream: check the models, run the job, fill the response.
+  grpc::Status recognize_one(grpc::ServerContext* ctx, const RecognizeWireInput& in, v1::RecognizeResponse* res,
+                             uint64_t sequence);
   grpc::Status check_models(const std::vector<WireHypothesis>& hyps) const;
   void fill(const VerifyInput& in, JobOutput& out, v1::VerifyResponse* res) const;
 

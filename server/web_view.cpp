@@ -93,6 +93,8 @@ struct WebView::FrameRecord {
   std::string points;  // points.bin
   std::mutex m;        // the lazily made files
   std::string overlay, depth_error, glb, picture_error;
+  std::shared_ptr<const pipeline::RecognizedImage> recognition;  ///< a recognised frame: its segments
+  std::vector<double> recognition_scores;  ///< per shown hypothesis of a recognised frame: its BOP score
 };
 
 struct WebView::ScanRecord {
@@ -135,9 +137,43 @@ void WebView::bump() {
 }
 
 void WebView::frame_verified(const VerifyInput& in, const JobOutput& out, uint64_t sequence) {
+  add_frame(in, out, sequence, nullptr, {});
+}
+
+void WebView::frame_recognized(const RecognizeWireInput& in, const JobOutput& out, uint64_t sequence) {
+  // Shown as a verified frame of its recognised objects (the other candidates are not drawn), with the
+  // segments in its overlay.
+  const pipeline::RecognizedImage& im = *out.recognition;
+  VerifyInput vin;
+  vin.request_id = in.request_id;
+  vin.frame_id = in.frame_id;
+  vin.frame = in.frame;
+  JobOutput vout = out;
+  vout.results.clear();
+  vout.scene.reset();
+  std::vector<double> scores;  // per shown hypothesis: its share of the pixels (the BOP score of recognize)
+  for (const HypothesisResult& r : im.results) {
+    if (!r.verdict.accepted) continue;
+    scores.push_back(im.candidates[r.index].score);
+    WireHypothesis w;
+    w.hypothesis = r.hypothesis;
+    w.detection_id = "candidate_" + std::to_string(r.index);
+    HypothesisResult shown = r;
+    shown.index = static_cast<int>(vin.hypotheses.size());
+    shown.collides_with.clear();
+    vin.hypotheses.push_back(std::move(w));
+    vout.results.push_back(std::move(shown));
+  }
+  add_frame(vin, vout, sequence, out.recognition, std::move(scores));
+}
+
+void WebView::add_frame(const VerifyInput& in, const JobOutput& out, uint64_t sequence,
+                        std::shared_ptr<const pipeline::RecognizedImage> recognition, std::vector<double> scores) {
   auto rec = std::make_shared<FrameRecord>();
   rec->input = in;
   rec->output = out;
+  rec->recognition = recognition;
+  rec->recognition_scores = std::move(scores);
   const Frame& f = in.frame;
   const Camera& c = f.camera;
   // Points on a regular pixel grid, at most max_points.
@@ -184,6 +220,7 @@ void WebView::frame_verified(const VerifyInput& in, const JobOutput& out, uint64
   rec->key = "f" + std::to_string(next_key_++);
   const std::string base = "/api/frames/" + rec->key;
   rec->state = {{"key", rec->key},
+                {"kind", recognition ? "recognize" : "verify"},
                 {"frame_id", in.frame_id},
                 {"request_id", in.request_id},
                 {"sequence", sequence},
@@ -196,6 +233,12 @@ void WebView::frame_verified(const VerifyInput& in, const JobOutput& out, uint64
                 {"overlay_url", base + "/overlay.png"},
                 {"depth_error_url", base + "/depth_error.png"},
                 {"glb_url", base + "/scene.glb"}};
+  if (recognition) {
+    rec->state["segmentation"] = recognition->method;
+    rec->state["segments"] = recognition->segments.size();
+    rec->state["candidates"] = recognition->candidates.size();
+    if (recognition->verification.scene) rec->state["scene_score"] = recognition->verification.scene->score;
+  }
   frames_.push_back(std::move(rec));
   while (static_cast<int>(frames_.size()) > params_.keep_frames) frames_.pop_front();
   bump();
@@ -411,6 +454,15 @@ HttpResponse WebView::frame_file(const std::string& key, const std::string& file
         auto pictures = pipeline::verification_pictures(*engine.renderer, rec->input.frame, hyps,
                                                         rec->output.results, vp);
         if (!pictures) return pictures.error();
+        if (rec->recognition) {  // the recognition's own overlay: its segments and objects
+          const pipeline::RecognizedImage& im = *rec->recognition;
+          std::vector<std::vector<int>> segments;
+          for (const match::Segment& g : im.segments) segments.push_back(g.pixels);
+          auto overlay = pipeline::recognition_overlay(*engine.renderer, rec->input.frame, hyps, rec->output.results,
+                                                       rec->recognition_scores, segments, vp.min_site_ncc);
+          if (!overlay) return overlay.error();
+          pictures->overlay = std::move(*overlay);
+        }
         auto overlay = encode_color_png(pictures->overlay);
         if (!overlay) return overlay.error();
         auto depth_error = encode_color_png(pictures->depth_error);

@@ -35,6 +35,7 @@ class WebView final : public ViewSink {
   void stop();
 
   void frame_verified(const VerifyInput& in, const JobOutput& out, uint64_t sequence) override;
+  void frame_recognized(const RecognizeWireInput& in, const JobOutput& out, uint64_t sequence) override;
   void scan_labelled(const ScanInput& in, const std::string& world_class_id, const v1::ScanResponse& res) override;
 
   /// The handler, callable without a socket (tests).
@@ -51,6 +52,8 @@ class WebView final : public ViewSink {
   HttpResponse upload_model(const std::string& class_id, const std::string& body);
   HttpResponse static_file(const std::string& root, const std::string& rel);
   void bump();
+  void add_frame(const VerifyInput& in, const JobOutput& out, uint64_t sequence,
+                 std::shared_ptr<const pipeline::RecognizedImage> recognition, std::vector<double> scores);
 
   WebViewParams params_;
   ModelStore* store_ = nullptr;

@@ -2,7 +2,8 @@
 hvs_add_test(test_http_metrics SOURCES server/test_http_metrics.cpp LIBS hvs::http)
 hvs_add_test(test_convert SOURCES server/test_convert.cpp LIBS GTest::gmock hvs::convert)
 # Real `hvs serve` processes on loopback ports (they are started and stopped by the tests themselves).
-hvs_add_test(test_service SOURCES server/test_service.cpp server/test_service_ops.cpp LIBS GTest::gmock hvs::server)
+hvs_add_test(test_service SOURCES server/test_service.cpp server/test_service_ops.cpp server/test_service_recognize.cpp
+  LIBS GTest::gmock hvs::server)
 add_dependencies(test_service hvs)
 target_compile_definitions(test_service PRIVATE HVS_CLI="$<TARGET_FILE:hvs>")
 set_tests_properties(${test_service_TESTS} PROPERTIES RUN_SERIAL TRUE)

@@ -196,6 +196,19 @@ class HvsClient:
                 time.sleep(0.1 * (1 << attempt))
         raise AssertionError("unreachable")
 
+    def recognize(self, request: "pb.RecognizeRequest", timeout_s: Optional[float] = None,
+                  retries: int = 4) -> "pb.RecognizeResponse":
+        """Recognize (a frame without hypotheses), retried on UNAVAILABLE beyond gRPC's own retries."""
+        for attempt in range(max(1, retries)):
+            try:
+                return self.stub.Recognize(request, timeout=self._timeout(timeout_s),
+                                           metadata=self.metadata(request.request_id))
+            except grpc.RpcError as e:
+                if e.code() != grpc.StatusCode.UNAVAILABLE or attempt + 1 >= max(1, retries):
+                    raise
+                time.sleep(0.1 * (1 << attempt))
+        raise AssertionError("unreachable")
+
     def score_pose(self, request: "pb.ScorePoseRequest", timeout_s: Optional[float] = None
                    ) -> "pb.ScorePoseResponse":
         return self.stub.ScorePose(request, timeout=self._timeout(timeout_s),
@@ -491,10 +504,12 @@ def read_scene_camera(path: str) -> dict:
     return _scene_camera_cache[path]
 
 
-def load_bop_frame(root: str, scene_id: int, im_id: int, split: str = "test", frame_id: str = "") -> "pb.Frame":
+def load_bop_frame(root: str, scene_id: int, im_id: int, split: str = "test", frame_id: str = "",
+                   depth_folder: str = "depth", color: bool = True) -> "pb.Frame":
     """A hvs.v1.Frame of a BOP image: depth/<im>.png and rgb/<im>.{png,jpg} (or gray/) as CompressedImage,
     the camera from scene_camera.json (cam_K, depth_scale; the size from the depth PNG's header).
-    Raises ValueError/OSError with the file and the problem."""
+    depth_folder="depth_before", color=False: the image's before frame. Raises ValueError/OSError with the
+    file and the problem."""
     d = os.path.join(root, split, "%06d" % scene_id)
     cam_path = os.path.join(d, "scene_camera.json")
     cams = read_scene_camera(cam_path)
@@ -521,7 +536,7 @@ def load_bop_frame(root: str, scene_id: int, im_id: int, split: str = "test", fr
     if not isinstance(depth_scale, (int, float)) or not math.isfinite(depth_scale) or not depth_scale > 0:
         raise ValueError(f"{what}: \"depth_scale\" must be a number > 0")
 
-    depth_path = os.path.join(d, "depth", "%06d.png" % im_id)
+    depth_path = os.path.join(d, depth_folder, "%06d.png" % im_id)
     with open(depth_path, "rb") as f:
         depth = f.read()
     try:
@@ -546,7 +561,7 @@ def load_bop_frame(root: str, scene_id: int, im_id: int, split: str = "test", fr
     frame.depth_unit_m = float(depth_scale) / 1000.0
 
     folder = next((os.path.join(d, sub) for sub in ("rgb", "gray") if os.path.isdir(os.path.join(d, sub))), None)
-    if folder is not None:
+    if folder is not None and color:
         base = os.path.join(folder, "%06d" % im_id)
         color_path = next((base + x for x in (".png", ".jpg", ".jpeg", ".tif") if os.path.isfile(base + x)), None)
         if color_path is None:
@@ -595,6 +610,49 @@ def accepted_rows(res: "pb.VerifyResponse", scene_id: int, im_id: int, time_s: f
         if mid is None or len(v.transform.r) != 9 or len(v.transform.t) != 3:
             continue
         out.append(BopRow(scene_id, im_id, mid, v.result_score, list(v.transform.r), list(v.transform.t), time_s))
+    return out
+
+
+def scene_camera_entry(root: str, scene_id: int, im_id: int, split: str = "test") -> dict:
+    """The scene_camera.json entry of an image (keys such as "3" or "000003")."""
+    cams = read_scene_camera(os.path.join(root, split, "%06d" % scene_id, "scene_camera.json"))
+    for k, v in cams.items():
+        if k.isdigit() and int(k) == im_id:
+            return v
+    return {}
+
+
+def recognize_request(frame: "pb.Frame", request_id: str, before: Optional["pb.Frame"] = None,
+                      world_class_id: str = "", world_to_camera: Optional[Tuple[Sequence[float], Sequence[float]]] = None,
+                      class_ids: Sequence[str] = ()) -> "pb.RecognizeRequest":
+    """A Recognize request: the frame, its before frame (change detection) or a known world (a model on the
+    server) with the camera's pose in it as (R row-major, t [m]), and optionally a subset of the models."""
+    req = pb.RecognizeRequest(request_id=request_id)
+    req.frame.CopyFrom(frame)
+    if not req.frame.header.frame_id:
+        req.frame.header.frame_id = request_id
+    if before is not None:
+        req.before.CopyFrom(before)
+    if world_class_id:
+        req.world_class_id = world_class_id
+    if world_to_camera is not None:
+        req.world_to_camera.r.extend(world_to_camera[0])
+        req.world_to_camera.t.extend(world_to_camera[1])
+    req.options.class_ids.extend(class_ids)
+    return req
+
+
+def recognized_rows(res: "pb.RecognizeResponse", scene_id: int, im_id: int, time_s: float) -> List[BopRow]:
+    """The recognised objects of a response as BOP rows (what `hvs recognize --out` writes), in its order."""
+    out = []
+    for d in res.detections:
+        if not d.results:
+            continue
+        h = d.results[0]
+        mid = model_id_of(h.hypothesis.class_id)
+        if mid is None or len(h.transform.r) != 9 or len(h.transform.t) != 3:
+            continue
+        out.append(BopRow(scene_id, im_id, mid, h.hypothesis.score, list(h.transform.r), list(h.transform.t), time_s))
     return out
 
 
@@ -683,6 +741,77 @@ def cmd_verify(a) -> int:
         return 2 if verified == 0 else (1 if failures else 0)
 
 
+def cmd_recognize(a) -> int:
+    split_dir = os.path.join(a.dataset, a.split)
+    if not os.path.isdir(split_dir):
+        _err(f"{split_dir}: split folder '{a.split}' does not exist")
+        return 2
+    images = []  # (scene_id, im_id) with a scene_camera.json entry, as `hvs recognize` selects them
+    for name in sorted(os.listdir(split_dir)):
+        if not name.isdigit() or (a.scene is not None and int(name) != a.scene):
+            continue
+        cam_path = os.path.join(split_dir, name, "scene_camera.json")
+        if not os.path.isfile(cam_path):
+            continue
+        for k in read_scene_camera(cam_path):
+            if k.isdigit() and (a.im_id is None or int(k) == a.im_id):
+                images.append((int(name), int(k)))
+    images.sort()
+    if not images:
+        _err(f"{a.dataset}: no images")
+        return 2
+    if a.before and len(images) != 1:
+        _err(f"--before {a.before} is the before frame of one image, but {len(images)} images are selected")
+        return 2
+    class_ids = [c for c in a.models.split(",") if c] if a.models else []
+    failures, done, out = 0, 0, []
+    with _client_from_args(a) as client:
+        for scene_id, im_id in images:
+            fid = "%06d_%06d" % (scene_id, im_id)
+            try:
+                frame = load_bop_frame(a.dataset, scene_id, im_id, a.split, fid)
+                before = None
+                before_png = os.path.join(split_dir, "%06d" % scene_id, "depth_before", "%06d.png" % im_id)
+                if a.before:
+                    before = load_bop_frame(a.dataset, scene_id, im_id, a.split, fid + "_before", color=False)
+                    with open(a.before, "rb") as f:
+                        before.depth.compressed.data = f.read()
+                elif os.path.isfile(before_png):
+                    before = load_bop_frame(a.dataset, scene_id, im_id, a.split, fid + "_before",
+                                            depth_folder="depth_before", color=False)
+                pose = None
+                e = scene_camera_entry(a.dataset, scene_id, im_id, a.split)
+                if a.world_class_id and "cam_R_w2c" in e and "cam_t_w2c" in e:
+                    pose = ([float(x) for x in e["cam_R_w2c"]], [float(x) / 1000.0 for x in e["cam_t_w2c"]])
+            except (OSError, ValueError) as ex:
+                _err(f"scene {scene_id} image {im_id} skipped: {ex}")
+                failures += 1
+                continue
+            req = recognize_request(frame, fid, before, a.world_class_id, pose, class_ids)
+            t0 = time.monotonic()
+            try:
+                res = client.recognize(req)
+            except grpc.RpcError as ex:
+                _err(f"scene {scene_id} image {im_id}: {status_text(ex)}")
+                failures += 1
+                continue
+            dt = time.monotonic() - t0
+            done += 1
+            rows = recognized_rows(res, scene_id, im_id, dt)
+            out.extend(rows)
+            print("scene %d image %d: %s, %d segment(s), %d candidate(s), %d object(s) recognized, %.2f s (server "
+                  "%.2f s, device %s)" % (scene_id, im_id, res.segmentation, len(res.segments), res.candidates,
+                                          len(rows), dt, res.timing.total_s, res.device), flush=True)
+    if a.out:
+        try:
+            write_bop_csv(a.out, out)
+        except (OSError, ValueError) as ex:
+            _err(f"{a.out}: {ex}")
+            failures += 1
+    _err(f"{done} of {len(images)} image(s) recognized, {len(out)} object(s), {failures} problem(s)")
+    return 2 if done == 0 else (1 if failures else 0)
+
+
 def cmd_models(a) -> int:
     with _client_from_args(a) as client:
         try:
@@ -731,6 +860,19 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     v.add_argument("--clutter-weight", type=float, default=0.0, help="weight of unexplained points (default 0)")
     v.add_argument("--support", default="", help="none, estimate or nx,ny,nz,d")
     v.set_defaults(run=cmd_verify)
+
+    r = sub.add_parser("recognize", help="recognise the objects of every image of a BOP dataset (no hypotheses); "
+                                         "write them as a BOP CSV")
+    common(r)
+    r.add_argument("--dataset", required=True, help="BOP dataset root")
+    r.add_argument("--split", default="test", help="split folder (default test)")
+    r.add_argument("--out", default="", help="results CSV of the recognised objects")
+    r.add_argument("--scene", type=int, default=None, help="only this scene_id")
+    r.add_argument("--im-id", type=int, default=None, help="only this im_id")
+    r.add_argument("--before", default="", help="depth PNG of the scene before (one image); default depth_before/")
+    r.add_argument("--world-class-id", default="", help="a model on the server that is the fixed surroundings")
+    r.add_argument("--models", default="", help="only these class ids, comma-separated")
+    r.set_defaults(run=cmd_recognize)
 
     m = sub.add_parser("models", help="list the server's models")
     common(m)

@@ -3,9 +3,15 @@
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 
+#include <arpa/inet.h>
+#include <netinet/in.h>
+#include <sys/socket.h>
+#include <unistd.h>
+
 #include <algorithm>
 #include <filesystem>
 #include <fstream>
+#include <random>
 #include <sstream>
 #include <string>
 
@@ -76,6 +82,33 @@ inline grpc::Status call_list(v1::HypothesisVerifier::Stub& stub, v1::ListModels
   return stub.ListModels(&ctx, {}, res);
 }
 
+/// The demo frame as a RecognizeRequest, its depth moved by up to +-1 mm per pixel when `seed` > 0 (another
+/// capture of the same scene), with or without its before frame.
+inline v1::RecognizeRequest demo_recognize_request(unsigned seed, bool with_before, const std::string& id) {
+  v1::RecognizeRequest req;
+  auto ds = open_bop_dataset(kDemo);
+  EXPECT_TRUE(ds.ok());
+  auto frame = load_bop_frame(*ds, 1, 1);
+  EXPECT_TRUE(frame.ok());
+  if (seed > 0) {
+    std::mt19937 rng(seed);
+    std::uniform_int_distribution<int> step(-1, 1);
+    for (float& d : frame->depth.data)
+      if (d > 0) d += 0.001f * static_cast<float>(step(rng));
+  }
+  req.set_request_id(id);
+  EXPECT_TRUE(server::to_proto(*frame, id, {}, req.mutable_frame()).ok());
+  if (with_before) {
+    auto before = read_depth_png(kDemo + "/test/000001/depth_before/000001.png", 1.0);
+    EXPECT_TRUE(before.ok());
+    Frame b;
+    b.camera = frame->camera;
+    b.depth = std::move(*before);
+    EXPECT_TRUE(server::to_proto(b, id + "_before", {}, req.mutable_before()).ok());
+  }
+  return req;
+}
+
 /// UploadModel with `bytes` in 64 KiB chunks after the header.
 inline grpc::Status upload_model(v1::HypothesisVerifier::Stub& stub, const std::string& class_id,
                                  const std::string& format, const std::string& bytes, v1::ModelInfo* info,
@@ -117,6 +150,24 @@ inline std::vector<std::string> folder_digest(const fs::path& dir) {
   for (const auto& e : fs::directory_iterator(dir))
     out.push_back(e.path().filename().string() + " " + server::sha256_hex(read_text(e.path())));
   std::sort(out.begin(), out.end());
+  return out;
+}
+
+/// One HTTP GET on loopback `port`: the whole reply (status line, headers, body) until the server closes.
+inline std::string http_get(int port, const std::string& path) {
+  const int fd = socket(AF_INET, SOCK_STREAM, 0);
+  sockaddr_in a{};
+  a.sin_family = AF_INET;
+  a.sin_port = htons(static_cast<uint16_t>(port));
+  inet_pton(AF_INET, "127.0.0.1", &a.sin_addr);
+  if (connect(fd, reinterpret_cast<sockaddr*>(&a), sizeof a) != 0) return close(fd), "";
+  const std::string req = "GET " + path + " HTTP/1.1\r\nHost: x\r\n\r\n";
+  (void)!write(fd, req.data(), req.size());
+  std::string out;
+  char buf[4096];
+  ssize_t n;
+  while ((n = read(fd, buf, sizeof buf)) > 0) out.append(buf, static_cast<size_t>(n));
+  close(fd);
   return out;
 }
 

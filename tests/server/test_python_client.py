@@ -360,6 +360,33 @@ class SameResultsAsHvsVerify(unittest.TestCase):
         compare_results(self, REF["lmo"][1], out)
 
 
+class SameResultsAsHvsRecognize(unittest.TestCase):
+    def test_demo(self):
+        # The demo with its before frame (depth_before/): the rows of `hvs recognize`, and those of the C++ client.
+        ref = os.path.join(TMP, "demo_hvs_recognize.csv")
+        rc, so, se = run([CLI, "recognize", "--dataset", DEMO, "--out", ref, "--no-progress", "--backend", BACKEND])
+        self.assertEqual(rc, 0, so + se)
+        self.assertEqual(len(read_csv_rows(ref)), 4)
+        py_out = os.path.join(TMP, "demo_python_recognize.csv")
+        rc, so, se = run([sys.executable, CLIENT_PY, "recognize", "--server", SERVERS["demo"].target, "--dataset", DEMO,
+                          "--out", py_out])
+        self.assertEqual(rc, 0, so + se)
+        self.assertIn("change_detection, 4 segment(s)", so)
+        compare_results(self, ref, py_out, exact_text=True)
+        cc_out = os.path.join(TMP, "demo_cpp_recognize.csv")
+        rc, so, se = run([CLI, "client", "recognize", "--server", SERVERS["demo"].target, "--dataset", DEMO,
+                          "--out", cc_out])
+        self.assertEqual(rc, 0, so + se)
+        compare_results(self, ref, cc_out, exact_text=True)
+
+    def test_unknown_model_is_not_found(self):
+        frame = hvs_client.load_bop_frame(DEMO, 1, 1, frame_id="x")
+        with hvs_client.connect(SERVERS["demo"].target) as c:
+            e = rpc_error(c.recognize, hvs_client.recognize_request(frame, "x", class_ids=["77"]))
+            self.assertEqual(e.code(), grpc.StatusCode.NOT_FOUND, hvs_client.status_text(e))
+            self.assertIn("options.class_ids: unknown model obj_000077", e.details())
+
+
 class BadRequests(unittest.TestCase):
     def test_nan_transform_then_still_serving(self):
         with hvs_client.connect(SERVERS["lmo"].target) as c:

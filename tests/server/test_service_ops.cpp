@@ -299,23 +299,6 @@ TEST(ServiceDrain, SigtermFinishesInFlightRefusesNewExitsZero) {
 
 // ---- metrics, models ----------------------------------------------------------------------------------------
 
-std::string http_get(int port, const std::string& path) {
-  const int fd = socket(AF_INET, SOCK_STREAM, 0);
-  sockaddr_in a{};
-  a.sin_family = AF_INET;
-  a.sin_port = htons(static_cast<uint16_t>(port));
-  inet_pton(AF_INET, "127.0.0.1", &a.sin_addr);
-  if (connect(fd, reinterpret_cast<sockaddr*>(&a), sizeof a) != 0) return close(fd), "";
-  const std::string req = "GET " + path + " HTTP/1.1\r\nHost: x\r\n\r\n";
-  (void)!write(fd, req.data(), req.size());
-  std::string out;
-  char buf[4096];
-  ssize_t n;
-  while ((n = read(fd, buf, sizeof buf)) > 0) out.append(buf, static_cast<size_t>(n));
-  close(fd);
-  return out;
-}
-
 TEST(ServiceMetricsAndModels, PrometheusCountsAndUploadReplacesAModel) {
   const fs::path dir = temp_dir("svc_metrics");
   fs::create_directories(dir / "models");

@@ -184,6 +184,40 @@ TEST_F(WebView, UploadsMustBeSelfContainedAndRoutesStayInTheirFolders) {
   verify_demo();  // still serving
 }
 
+TEST_F(WebView, RecognisedFramesAreShownLiveAsVerifiedOnes) {
+  start();
+  std::string events;
+  std::thread reader([&] { events = http(web_, "GET", "/api/events", "", "", 6000).body; });
+  std::this_thread::sleep_for(std::chrono::milliseconds(300));
+  auto stub = stub_for(srv_->address());
+  grpc::ClientContext ctx;
+  server::prepare_context(ctx, {}, 120);
+  v1::RecognizeResponse res;
+  const grpc::Status st = stub->Recognize(&ctx, demo_recognize_request(0, true, "site-frame"), &res);
+  ASSERT_TRUE(st.ok()) << st.error_message();
+  ASSERT_EQ(res.detections_size(), 4);
+  reader.join();
+  EXPECT_THAT(events, HasSubstr("event: update"));
+  const json f = json::parse(http(web_, "GET", "/api/state").body)["frame"];
+  ASSERT_FALSE(f.is_null());
+  EXPECT_EQ(f["kind"], "recognize");
+  EXPECT_EQ(f["frame_id"], "site-frame");
+  EXPECT_EQ(f["segmentation"], "change_detection");
+  EXPECT_EQ(f["segments"], 4);
+  ASSERT_EQ(f["objects"].size(), 4u);
+  for (const json& o : f["objects"]) EXPECT_TRUE(o["accepted"].get<bool>());
+  const std::string key = f["key"];
+  for (const char* file : {"overlay.png", "depth_error.png"}) {
+    HttpReply png = http(web_, "GET", "/api/frames/" + key + "/" + file);
+    EXPECT_EQ(png.status, 200) << png.body;
+    EXPECT_EQ(png.body.substr(1, 3), "PNG") << file;
+  }
+  HttpReply glb = http(web_, "GET", "/api/frames/" + key + "/scene.glb");
+  ASSERT_EQ(glb.status, 200);
+  std::ofstream(dir_ / "recognized.glb", std::ios::binary) << glb.body;
+  EXPECT_EQ(validate_gltf((dir_ / "recognized.glb").string()).code, 0);
+}
+
 TEST_F(WebView, EventsAfterEveryFrame) {
   start();
   // An event stream, read on a thread while two frames are verified.
