@@ -25,6 +25,7 @@
 #include "core/model_files.hpp"
 #include "pipeline/pictures.hpp"
 #include "app/progress.hpp"
+#include "pipeline/params_json.hpp"
 #include "pipeline/report.hpp"
 #include "verify/sites.hpp"
 
@@ -77,7 +78,7 @@ void print_image(const RecognizedImage& im, const std::vector<HypothesisResult>&
 
 int run_recognize(const RecognizeCommandArgs& args) {
   const auto t_start = Clock::now();
-  const RecognizeSettings settings;
+  RecognizeSettings settings;
   const Backend backend = args.backend;
   std::vector<RecognizedImage> images;
   json errors = json::array();
@@ -112,6 +113,7 @@ int run_recognize(const RecognizeCommandArgs& args) {
                         {"params", verify_params_json(settings.verify)},
                         {"search", search_name(settings.search.method)},
                         {"scene_params", scene_params_json(settings.scene, settings.search)},
+                        {"settings", settings_json(settings)},
                         {"summary",
                          {{"images", images.size()},
                           {"images_recognized", n_done},
@@ -132,6 +134,11 @@ int run_recognize(const RecognizeCommandArgs& args) {
     return failures == 0 && done > 0 ? 0 : (done > 0 ? 1 : 2);
   };
 
+  if (!args.params.empty()) {  // the settings: the defaults or --params
+    auto loaded_settings = load_settings(args.params);
+    if (!loaded_settings) return problem({args.params, 0, -1, -1, loaded_settings.message()}), finish(0);
+    settings = std::move(*loaded_settings);
+  }
   auto dataset = open_bop_dataset(args.dataset);
   if (!dataset) return problem({args.dataset, 0, -1, -1, dataset.message()}), finish(0);
   for (const std::string& dir : {fs::path(args.out).parent_path().string(), args.overlays, args.export_glb,

@@ -8,6 +8,7 @@
 #include <memory>
 
 #include "app/commands.hpp"
+#include "pipeline/params_json.hpp"
 #include "pipeline/dataset_models.hpp"
 #include "app/progress.hpp"
 #include "render/cpu_renderer.hpp"
@@ -149,6 +150,11 @@ int run_render(const RenderCommandArgs& args) {
   progress.finish();
   std::fprintf(stderr, "hvs render: %d image(s) written to %s, %d problem(s)\n", written, args.out.c_str(), failures);
   return failures == 0 ? 0 : (written > 0 ? 1 : 2);
+}
+
+int run_params() {
+  std::printf("%s\n", pipeline::settings_json(pipeline::RecognizeSettings{}).dump(2).c_str());
+  return 0;
 }
 
 int run_devices() {

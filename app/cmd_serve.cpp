@@ -17,6 +17,7 @@
 #include "app/commands.hpp"
 #include "server/http_server.hpp"
 #include "hvs/v1/verifier.pb.h"
+#include "pipeline/params_json.hpp"
 #include "server/service.hpp"
 #include "server/web_view.hpp"
 
@@ -110,6 +111,11 @@ int run_serve(const ServeCommandArgs& a) {
   schp.device = a.device;
   schp.queue_capacity = a.queue;
   schp.batch_wait_s = a.batch_wait_ms / 1000.0;
+  if (!a.params.empty()) {  // validated here, before the server takes a request
+    auto settings = pipeline::load_settings(a.params);
+    if (!settings) return fail(settings.message());
+    schp.settings = std::move(*settings);
+  }
   auto scheduler = Scheduler::start(schp, **store, [&](int reqs, int hyps, double s) {
     batch_requests.observe(reqs);
     batch_hyps.observe(hyps);

@@ -15,6 +15,7 @@
 #include "pipeline/pictures.hpp"
 #include "app/progress.hpp"
 #include "pipeline/scene_export.hpp"
+#include "pipeline/params_json.hpp"
 #include "pipeline/report.hpp"
 #include "core/glb_writer.hpp"
 #include "verify/sites.hpp"
@@ -128,25 +129,36 @@ int run_verify(const VerifyCommandArgs& args) {
       }
     }
 
-  const VerifyParams params = [&] {
-    VerifyParams p;
-    p.pixel_stride = args.pixel_stride;
-    return p;
-  }();
-  report.params = params;
-  SceneParams scene_params;
-  SearchParams search_params;
-  const bool scene_search = args.search != "none";
-  report.search = args.search;
-  if (scene_search) {
+  // The settings: the defaults or --params, then the flags that were given.
+  RecognizeSettings settings;
+  if (!args.params.empty()) {
+    auto loaded_settings = load_settings(args.params);
+    if (!loaded_settings) return problem({args.params, 0, -1, -1, loaded_settings.message()}), finish(0);
+    settings = std::move(*loaded_settings);
+  }
+  if (args.pixel_stride > 0) settings.verify.pixel_stride = args.pixel_stride;
+  if (!args.search.empty()) {
     auto m = parse_search(args.search);
     if (!m) return problem({"", 0, -1, -1, m.message()}), finish(0);
-    search_params.method = *m;
-    if (*m == SearchMethod::Greedy || *m == SearchMethod::Genetic) search_params.fallback = *m;
-    scene_params.clutter_weight = args.clutter_weight;
-    if (Status st = parse_support(args.support, scene_params); !st)
+    settings.search.method = *m;
+    if (*m == SearchMethod::Greedy || *m == SearchMethod::Genetic) settings.search.fallback = *m;
+  }
+  if (args.clutter_weight >= 0) settings.scene.clutter_weight = args.clutter_weight;
+  if (!args.support.empty()) {
+    settings.scene.support.reset();
+    settings.scene.estimate_support = false;
+    if (Status st = parse_support(args.support, settings.scene); !st)
       return problem({"", 0, -1, -1, "--support: " + st.message()}), finish(0);
   }
+  if (Status st = settings.validate(); !st) return problem({"", 0, -1, -1, st.message()}), finish(0);
+  report.settings = settings_json(settings);
+  const VerifyParams& params = settings.verify;
+  report.params = params;
+  const bool scene_search = settings.search.method != SearchMethod::None;
+  report.search = search_name(settings.search.method);
+  SceneParams scene_params;
+  SearchParams search_params;
+  if (scene_search) scene_params = settings.scene, search_params = settings.search;
   report.scene_params = scene_params;
   report.search_params = search_params;
   auto engine = make_engine(args.backend, args.device, library, params);

@@ -29,12 +29,14 @@ struct VerifyCommandArgs {
   int im_id = -1;          ///< only this im_id; -1 = all
   pipeline::Backend backend = pipeline::Backend::Gpu;  ///< Vulkan, or the CPU reference
   std::string device;      ///< Vulkan device name substring
-  int pixel_stride = 1;    ///< VerifyParams::pixel_stride: score every n-th pixel
+  std::string params;      ///< --params: a settings file (pipeline/params_json.hpp); empty = the defaults
+  // The four below override the settings when given; their "unset" values leave the settings' own.
+  int pixel_stride = 0;    ///< VerifyParams::pixel_stride: score every n-th pixel; 0 = unset
   /// Scene search (verify/search.hpp): none = independent verdicts; exhaustive (default, the measured best:
   /// exact where cheap, the GA beyond), greedy, ga.
-  std::string search = "exhaustive";
-  double clutter_weight = 0;      ///< SceneParams::clutter_weight (use with a support plane)
-  std::string support = "none";  ///< support plane: none | estimate | "nx,ny,nz,d" (camera frame, n up, metres)
+  std::string search;             ///< "" = unset (the settings' search.method, exhaustive by default)
+  double clutter_weight = -1;     ///< SceneParams::clutter_weight (use with a support plane); < 0 = unset
+  std::string support;           ///< none | estimate | "nx,ny,nz,d" (camera frame, n up, metres); "" = unset
   bool progress = true;
 };
 
@@ -52,6 +54,7 @@ struct RecognizeCommandArgs {
   pipeline::Backend backend = pipeline::Backend::Gpu;  ///< Vulkan, or the CPU reference
   std::string device;      ///< Vulkan device name substring
   std::string models;      ///< obj_ids to look for, "1,3"; empty = every model of the dataset
+  std::string params;      ///< --params: a settings file (pipeline/params_json.hpp); empty = the defaults
   bool progress = true;
 };
 
@@ -71,6 +74,7 @@ struct SynthCommandArgs {
 struct ServeCommandArgs {
   std::string listen = "127.0.0.1:50051";  ///< host:port; port 0 = any free port (see port_file)
   std::string models;                      ///< folder of obj_XXXXXX.{ply,glb,gltf} (uploads land here too)
+  std::string params;                      ///< --params: the server's settings (verification and recognition)
   std::string token_file;                  ///< bearer token (first line); empty = no token
   std::string tls_cert, tls_key;           ///< PEM files: serve TLS instead of plaintext
   std::string tls_client_ca;               ///< PEM: require client certificates signed by it (mTLS)
@@ -119,6 +123,7 @@ int run_verify(const VerifyCommandArgs& args);
 int run_recognize(const RecognizeCommandArgs& args);
 int run_synth(const SynthCommandArgs& args);
 int run_devices();
+int run_params();  ///< `hvs params`: the default settings as JSON on stdout
 int run_serve(const ServeCommandArgs& args);   ///< `hvs serve`: the network service (app/cmd_serve.cpp)
 int run_client(const ClientCommandArgs& args); ///< `hvs client`: its command-line client (app/cmd_client.cpp)
 

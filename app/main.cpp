@@ -10,6 +10,7 @@ int main(int argc, char** argv) {
       std::map<std::string, hvs::pipeline::Backend>{{"gpu", hvs::pipeline::Backend::Gpu}, {"cpu", hvs::pipeline::Backend::Cpu}});
   CLI::App app{"hvs - rendering-centric hypothesis verification for 3D object recognition"};
   app.require_subcommand(1);
+  app.set_version_flag("--version", std::string("hvs ") + HVS_VERSION + " (commit " + HVS_COMMIT + ")");
 
   hvs::app::RenderCommandArgs render;
   bool no_progress = false;
@@ -36,6 +37,9 @@ int main(int argc, char** argv) {
   v->add_option("--im-id", verify.im_id, "only this im_id")->check(CLI::NonNegativeNumber);
   v->add_option("--backend", verify.backend, "gpu (Vulkan) or cpu (reference)")->transform(kBackends);
   v->add_option("--device", verify.device, "Vulkan device name (substring); default $HVS_VK_DEVICE or the best");
+  v->add_option("--params", verify.params,
+                "settings file (JSON, `hvs params` prints the defaults); the flags below override it")
+      ->check(CLI::ExistingFile);
   v->add_option("--pixel-stride", verify.pixel_stride, "score every n-th pixel in u and v (n^2 less work; default 1)")
       ->check(CLI::Range(1, 8));
   v->add_option("--search", verify.search,
@@ -72,6 +76,8 @@ int main(int argc, char** argv) {
   g->add_option("--backend", recognize.backend, "gpu (Vulkan) or cpu (reference)")->transform(kBackends);
   g->add_option("--device", recognize.device, "Vulkan device name (substring); default $HVS_VK_DEVICE or the best");
   g->add_option("--models", recognize.models, "only these obj_ids, comma-separated (default: every model)");
+  g->add_option("--params", recognize.params, "settings file (JSON, `hvs params` prints the defaults)")
+      ->check(CLI::ExistingFile);
   g->add_flag("--no-progress", no_progress, "no progress output");
 
   hvs::app::SynthCommandArgs synth;
@@ -94,6 +100,10 @@ int main(int argc, char** argv) {
   sv->add_option("--listen", serve.listen, "host:port to serve gRPC on (port 0: any free port)");
   sv->add_option("--models", serve.models, "folder of obj_XXXXXX.{ply,glb,gltf} models (uploads are stored here)")
       ->required();
+  sv->add_option("--params", serve.params,
+                 "settings file (JSON, `hvs params` prints the defaults): verdicts, scene terms and search defaults of "
+                 "Verify, and everything of Recognize")
+      ->check(CLI::ExistingFile);
   sv->add_option("--token-file", serve.token_file, "file whose first line is the bearer token every call needs");
   sv->add_option("--tls-cert", serve.tls_cert, "PEM certificate chain: serve TLS");
   sv->add_option("--tls-key", serve.tls_key, "PEM private key of --tls-cert");
@@ -120,6 +130,8 @@ int main(int argc, char** argv) {
   sv->add_option("--web-port-file", serve.web_port_file, "write the bound web port to this file once serving");
   sv->add_option("--web-dir", serve.web_dir, "the page's files (default: server/web of the source tree)");
   sv->add_option("--three-dir", serve.three_dir, "three.js from npm (default: the source tree's .cache/node)");
+
+  auto* pa = app.add_subcommand("params", "print every setting with its default as JSON (the form of --params)");
 
   hvs::app::ClientCommandArgs client;
   auto* cl = app.add_subcommand("client", "call a running `hvs serve`: verify, stream, score, recognize, upload, models");
@@ -166,6 +178,7 @@ int main(int argc, char** argv) {
   if (g->parsed()) return hvs::app::run_recognize(recognize);
   if (s->parsed()) return hvs::app::run_synth(synth);
   if (d->parsed()) return hvs::app::run_devices();
+  if (pa->parsed()) return hvs::app::run_params();
   if (sv->parsed()) return hvs::app::run_serve(serve);
   if (cl->parsed()) return hvs::app::run_client(client);
   return 2;

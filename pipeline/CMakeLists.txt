@@ -9,6 +9,7 @@ add_library(hvs_pipeline STATIC
   report.cpp
   recognize.cpp
   recognize_report.cpp
+  params_json.cpp
 )
 add_library(hvs::pipeline ALIAS hvs_pipeline)
 target_include_directories(hvs_pipeline PUBLIC ${PROJECT_SOURCE_DIR})

@@ -213,7 +213,7 @@ Status write_report(const std::string& path, const RunReport& r) {
     }
   }
   for (const ReportError& e : r.errors) errors.push_back(error_json(e));
-  const json doc = {{"hvs_report_version", 1},
+  json doc = {{"hvs_report_version", 1},
                     {"dataset", r.dataset},
                     {"hypotheses_csv", r.hypotheses_csv},
                     {"results_csv", r.results_csv},
@@ -236,6 +236,7 @@ Status write_report(const std::string& path, const RunReport& r) {
                       {"wall_s", num(r.wall_s)}}},
                     {"images", images},
                     {"errors", errors}};
+  if (!r.settings.is_null()) doc["settings"] = r.settings;
   return write_json(path, doc);
 }
 

@@ -68,6 +68,7 @@ struct RunReport {
   int csv_rows = 0;           ///< data rows in the hypotheses CSV (good and bad)
   double models_s = 0;        ///< loading models and choosing correlation sites [s]
   double wall_s = 0;          ///< the whole run [s]
+  nlohmann::json settings;    ///< every setting the run used (pipeline/params_json.hpp), null when not given
 };
 
 const char* visibility_name(SiteVisibility v);  ///< "visible", "outside_frame", "self_occluded", ...

@@ -99,7 +99,7 @@ Scheduler::~Scheduler() {
 Status Scheduler::ensure_engine() {
   auto models = store_->current();
   if (engine_ && engine_->models == models) return {};
-  VerifyParams vp;
+  const VerifyParams& vp = params_.settings.verify;  // the evidence tolerances are the engine's
   auto e = pipeline::make_engine(params_.backend, params_.device, models->library, vp);
   if (!e) return e.error();
   auto state = std::make_unique<EngineState>();
@@ -270,7 +270,7 @@ void Scheduler::run_batch(std::vector<std::unique_ptr<Pending>>& batch) {
 
   EvidenceBackend& backend = *engine_->engine.backend;
   const VerifyInput& first = live.front()->job.input;
-  VerifyParams vp;
+  VerifyParams vp = params_.settings.verify;
   vp.pixel_stride = first.options.pixel_stride;
   int total_hyps = 0;
   for (auto& p : live) total_hyps += static_cast<int>(p->job.input.hypotheses.size());
@@ -291,11 +291,15 @@ void Scheduler::run_batch(std::vector<std::unique_ptr<Pending>>& batch) {
   };
 
   if (!mergeable(first)) {  // a scene search: one request
-    SceneParams sp;
-    sp.clutter_weight = first.options.clutter_weight;
-    if (Status st = parse_support(first.options.support, sp); !st)
-      return fail_all(JobCode::InvalidArgument, "options.support: " + st.message());
-    SearchParams search;
+    SceneParams sp = params_.settings.scene;
+    if (first.options.clutter_weight > 0) sp.clutter_weight = first.options.clutter_weight;
+    if (first.options.support != "none" && !first.options.support.empty()) {
+      sp.support.reset();
+      sp.estimate_support = false;
+      if (Status st = parse_support(first.options.support, sp); !st)
+        return fail_all(JobCode::InvalidArgument, "options.support: " + st.message());
+    }
+    SearchParams search = params_.settings.search;
     auto m = parse_search(first.options.search == "ga" ? "ga" : first.options.search);
     if (!m) return fail_all(JobCode::InvalidArgument, "options.search: " + m.message());
     search.method = *m;
@@ -363,7 +367,7 @@ void Scheduler::run_recognition(Pending& p, Clock::time_point t0) {
   }
   if (!todo.empty()) {
     std::map<int, std::string> problems;
-    auto made = pipeline::prepare_match_models(todo, params_.recognize.recognize, &problems);
+    auto made = pipeline::prepare_match_models(todo, params_.settings.recognize, &problems);
     for (auto& [id, m] : made) engine_->match.emplace(id, std::move(m));
     if (!problems.empty()) {
       p.promise.set_value({JobCode::InvalidArgument, "model " + class_id_of(problems.begin()->first) +
@@ -381,7 +385,7 @@ void Scheduler::run_recognition(Pending& p, Clock::time_point t0) {
   rin.world_name = "world_class_id " + class_id_of(in.world_model_id);
   rin.model_ids = ids;
   auto im = std::make_shared<pipeline::RecognizedImage>();
-  Status st = pipeline::recognize_image(*im, rin, engine_->engine, models.library, engine_->match, params_.recognize);
+  Status st = pipeline::recognize_image(*im, rin, engine_->engine, models.library, engine_->match, params_.settings);
   const double dt = std::chrono::duration<double>(Clock::now() - t0).count();
   if (!st) {
     if (st.error().code == ErrorCode::DeviceLost) device_lost_ = true;

@@ -34,7 +34,10 @@ struct SchedulerParams {
   int queue_capacity = 64;      ///< jobs waiting for the device; beyond: ResourceExhausted
   double batch_wait_s = 0.002;  ///< how long a mergeable job waits for others to join its batch [s]
   int max_batch_hypotheses = 2048;  ///< hypotheses in one merged batch
-  pipeline::RecognizeSettings recognize;  ///< what Recognize runs with (`hvs serve --params`)
+  /// The server's settings (`hvs serve --params`): everything of Recognize; for Verify and ScorePose the verdict
+  /// thresholds, scene terms and search settings, with the request's options (search, pixel stride, a non-zero
+  /// clutter weight, a support plane) over them.
+  pipeline::RecognizeSettings settings;
 };
 
 enum class JobCode { Ok, InvalidArgument, NotFound, ResourceExhausted, Unavailable, DeadlineExceeded, Cancelled,

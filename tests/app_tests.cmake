@@ -18,3 +18,6 @@ target_compile_definitions(test_cli_recognize PRIVATE HVS_CLI="$<TARGET_FILE:hvs
 hvs_add_test(test_cli_recognize_real SOURCES app/test_cli_recognize_real.cpp LIBS hvs::core)
 add_dependencies(test_cli_recognize_real hvs)
 target_compile_definitions(test_cli_recognize_real PRIVATE HVS_CLI="$<TARGET_FILE:hvs>")
+hvs_add_test(test_cli_params SOURCES app/test_cli_params.cpp LIBS GTest::gmock nlohmann_json::nlohmann_json)
+add_dependencies(test_cli_params hvs)
+target_compile_definitions(test_cli_params PRIVATE HVS_CLI="$<TARGET_FILE:hvs>")
