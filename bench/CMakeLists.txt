@@ -34,3 +34,12 @@ target_link_libraries(bench_icp PRIVATE hvs::match hvs::core hvs::warnings bench
 add_executable(bench_serve bench_serve.cpp serve_process.cpp)
 target_include_directories(bench_serve PRIVATE ${PROJECT_SOURCE_DIR})
 target_link_libraries(bench_serve PRIVATE hvs::server hvs::warnings)
+
+# server/: the HTTP side under a flood of idle connections, hvs's server against Debian's cpp-httplib.
+find_package(PkgConfig REQUIRED)
+pkg_check_modules(HVS_HTTPLIB IMPORTED_TARGET cpp-httplib)
+if(HVS_HTTPLIB_FOUND)
+  add_executable(bench_http_flood bench_http_flood.cpp)
+  target_include_directories(bench_http_flood PRIVATE ${PROJECT_SOURCE_DIR})
+  target_link_libraries(bench_http_flood PRIVATE hvs::http hvs::warnings PkgConfig::HVS_HTTPLIB Threads::Threads)
+endif()

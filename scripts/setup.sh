@@ -11,6 +11,7 @@ PACKAGES=(
   libmeshoptimizer-dev nlohmann-json3-dev libcli11-dev libnanoflann-dev
   libgtest-dev libgmock-dev libbenchmark-dev
   clang libclang-rt-14-dev llvm python3
+  libcpp-httplib-dev
   libgrpc++-dev libgrpc-dev protobuf-compiler-grpc libprotobuf-dev protobuf-compiler grpc-proto
   python3-grpcio python3-protobuf openssl libssl-dev
   chromium fonts-dejavu-core
