@@ -1,5 +1,6 @@
 // libFuzzer target: the service's request conversion (server/convert.hpp), the code every network byte goes
-// through. The first input byte picks the message (VerifyRequest, ScorePoseRequest, ScanRequest); the rest is
+// through. The first input byte picks the message (VerifyRequest, ScorePoseRequest, ScanRequest,
+// RecognizeRequest); the rest is
 // merged as protobuf wire data onto a small valid request of that type, so mutations land near valid requests
 // and reach the deep checks (image layouts, steps, encodings, poses, point fields), not only the parser.
 #include <cmath>
@@ -40,7 +41,7 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
   limits.max_pixels = 1 << 16;  // keeps each run small; the caps themselves are exercised too
   limits.max_hypotheses = 64;
   limits.max_scan_points = 1 << 14;
-  switch (data[0] % 3) {
+  switch (data[0] % 4) {
     case 0: {
       v1::VerifyRequest r;
       *r.mutable_frame() = frame;
@@ -68,6 +69,22 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
       if (!r.MergeFromString(wire)) return 0;
       auto in = score_pose_input_of(r, limits);
       if (in) check_frame(in->frame);
+      break;
+    }
+    case 3: {
+      v1::RecognizeRequest r;
+      *r.mutable_frame() = frame;
+      *r.mutable_before() = frame;
+      if (!r.MergeFromString(wire)) return 0;
+      auto in = recognize_input_of(r, limits);
+      if (in) {
+        check_frame(in->frame);
+        if (in->before && (in->before->width != in->frame.depth.width || in->before->height != in->frame.depth.height))
+          std::abort();  // a before frame of another size must have been refused
+        if (in->T_cam_world && !in->T_cam_world->validate()) std::abort();
+      } else if (in.problem().field.empty() && in.problem().message.empty()) {
+        std::abort();
+      }
       break;
     }
     default: {
