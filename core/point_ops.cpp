@@ -74,12 +74,6 @@ class VoxelGrid {
   std::unordered_map<uint64_t, std::pair<uint32_t, uint32_t>> cells_;
 };
 
-Eigen::Vector3d centroid_of(const std::vector<Eigen::Vector3f>& points) {
-  Eigen::Vector3d c = Eigen::Vector3d::Zero();
-  for (const auto& p : points) c += p.cast<double>();
-  return points.empty() ? c : Eigen::Vector3d(c / static_cast<double>(points.size()));
-}
-
 double bbox_diagonal(const std::vector<Eigen::Vector3f>& points, Eigen::Vector3d* extent = nullptr) {
   if (points.empty()) return 0;
   Eigen::Vector3f lo = points[0], hi = points[0];

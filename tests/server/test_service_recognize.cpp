@@ -159,13 +159,21 @@ TEST_F(RecognizeService, TheDemoWithItsBeforeFrameAndOnTheSupportPlane) {
 }
 
 TEST_F(RecognizeService, StreamWithTheBeforeFrameSentOnceGivesTheRowsOfSeparateCallsAndGoesOnPastABadFrame) {
+  // The label box only (options.class_ids): a quarter of the candidate work, so that the 100 recognitions stay
+  // short under the sanitizers too; the before frame and the frames are the demo's.
   constexpr int kFrames = 50, kBad = 17;
+  auto request = [](int i, bool with_before) {
+    v1::RecognizeRequest r = demo_recognize_request(static_cast<unsigned>(i + 1), with_before, "f" + std::to_string(i));
+    r.mutable_options()->add_class_ids("obj_000004");
+    return r;
+  };
   std::vector<std::vector<std::string>> separate(kFrames);
   for (int i = 0; i < kFrames; ++i) {
     if (i == kBad) continue;
     v1::RecognizeResponse res;
-    const grpc::Status st = call(demo_recognize_request(static_cast<unsigned>(i + 1), true, "f" + std::to_string(i)), &res);
+    const grpc::Status st = call(request(i, true), &res);
     ASSERT_TRUE(st.ok()) << i << ": " << st.error_message();
+    EXPECT_EQ(res.detections_size(), 1) << i;  // the label box, in every capture
     separate[i] = detection_rows(res);
   }
   auto stub = stub_for(srv_->address());
@@ -174,7 +182,7 @@ TEST_F(RecognizeService, StreamWithTheBeforeFrameSentOnceGivesTheRowsOfSeparateC
   auto stream = stub->RecognizeStream(&ctx);
   std::thread writer([&] {
     for (int i = 0; i < kFrames; ++i) {
-      v1::RecognizeRequest req = demo_recognize_request(static_cast<unsigned>(i + 1), i == 0, "f" + std::to_string(i));
+      v1::RecognizeRequest req = request(i, i == 0);
       if (i == kBad) req.mutable_frame()->mutable_depth()->mutable_raw()->set_encoding("bgr16");  // a bad frame
       if (!stream->Write(req)) break;
     }

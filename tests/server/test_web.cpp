@@ -184,10 +184,34 @@ TEST_F(WebView, UploadsMustBeSelfContainedAndRoutesStayInTheirFolders) {
   verify_demo();  // still serving
 }
 
+/// Reads an event stream until `needle` arrives or `max_wait_ms` passes (the stream itself never ends).
+std::string read_events_until(int port, const std::string& needle, int max_wait_ms) {
+  const int fd = socket(AF_INET, SOCK_STREAM, 0);
+  timeval tv{0, 200 * 1000};
+  setsockopt(fd, SOL_SOCKET, SO_RCVTIMEO, &tv, sizeof tv);
+  sockaddr_in a{};
+  a.sin_family = AF_INET;
+  a.sin_port = htons(static_cast<uint16_t>(port));
+  inet_pton(AF_INET, "127.0.0.1", &a.sin_addr);
+  std::string out;
+  if (connect(fd, reinterpret_cast<sockaddr*>(&a), sizeof a) != 0) return close(fd), out;
+  const std::string req = "GET /api/events HTTP/1.1\r\nHost: x\r\n\r\n";
+  (void)!write(fd, req.data(), req.size());
+  const auto until = std::chrono::steady_clock::now() + std::chrono::milliseconds(max_wait_ms);
+  char buf[4096];
+  while (out.find(needle) == std::string::npos && std::chrono::steady_clock::now() < until) {
+    const ssize_t n = read(fd, buf, sizeof buf);
+    if (n > 0) out.append(buf, static_cast<size_t>(n));
+    else if (n == 0) break;
+  }
+  close(fd);
+  return out;
+}
+
 TEST_F(WebView, RecognisedFramesAreShownLiveAsVerifiedOnes) {
   start();
   std::string events;
-  std::thread reader([&] { events = http(web_, "GET", "/api/events", "", "", 6000).body; });
+  std::thread reader([&] { events = read_events_until(web_, "event: update", 240000); });
   std::this_thread::sleep_for(std::chrono::milliseconds(300));
   auto stub = stub_for(srv_->address());
   grpc::ClientContext ctx;
