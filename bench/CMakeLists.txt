@@ -43,3 +43,9 @@ if(HVS_HTTPLIB_FOUND)
   target_include_directories(bench_http_flood PRIVATE ${PROJECT_SOURCE_DIR})
   target_link_libraries(bench_http_flood PRIVATE hvs::http hvs::warnings PkgConfig::HVS_HTTPLIB Threads::Threads)
 endif()
+
+# The labelled development benchmark (../shared/data/hv_synthetic_dev): bench/hv_synthetic.sh runs verify and
+# recognize on it and this scores them.
+add_executable(eval_hv_synthetic eval_hv_synthetic.cpp)
+target_include_directories(eval_hv_synthetic PRIVATE ${PROJECT_SOURCE_DIR})
+target_link_libraries(eval_hv_synthetic PRIVATE hvs::core hvs::warnings nlohmann_json::nlohmann_json)

@@ -7,6 +7,8 @@ add_library(hvs_core
   point_ops.cpp
   plane.cpp
   normals.cpp
+  solid.cpp
+  depth_holes.cpp
   gltf_loader.cpp
   gltf_accessor.cpp
   ply_loader.cpp

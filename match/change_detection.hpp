@@ -12,6 +12,9 @@
 //                     With no measured before-pixel in the window and no changed neighbour it stays unchanged.
 //   3. a = 0:         never new: the sensor sees nothing there now (its shadow, or a surface out of range).
 //   4. a = 0, b = 0:  not new (a special case of 3).
+// Verification asks the same of one frame (core/depth_holes.hpp): a hole is evidence against a hypothesis only
+// where the sensor could have measured it, so the projector shadow and the edge dropout beside a depth step are
+// hidden pixels, not missing ones.
 // The changed mask is then opened (erosion + dilation, `opening_radius_px`) and split into 8-connected
 // regions of at least `min_segment_px` pixels; their points are back-projected from the after image.
 #include <vector>

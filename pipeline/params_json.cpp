@@ -18,6 +18,7 @@ using nlohmann::json;
 
 // ---- the fields of every struct (declared first: the visitors below call them by unqualified name) ----------
 
+template <class F> void visit(F& f, DepthHoleRules& p);
 template <class F> void visit(F& f, EvidenceParams& p);
 template <class F> void visit(F& f, VerifyParams& p);
 template <class F> void visit(F& f, ComposeParams& p);
@@ -37,10 +38,6 @@ template <class F> void visit(F& f, RecognizeParams& p);
 template <class F> void visit(F& f, RecognizeSettings& p);
 
 /// Plain values (numbers, booleans, enums with a name, the optional support plane) vs. nested structs.
-template <class T>
-constexpr bool is_leaf = std::is_arithmetic_v<T> || std::is_same_v<T, SearchMethod> ||
-                         std::is_same_v<T, std::optional<Plane>>;
-
 json leaf_json(double v) { return std::isfinite(v) ? json(v) : json(v > 0 ? "inf" : (v < 0 ? "-inf" : "nan")); }
 
 /// Writes every field.
@@ -52,6 +49,8 @@ struct Writer {
       out[name] = v;
     } else if constexpr (std::is_same_v<T, SearchMethod>) {
       out[name] = search_name(v);
+    } else if constexpr (std::is_same_v<T, CollisionTest>) {
+      out[name] = collision_test_name(v);
     } else if constexpr (std::is_same_v<T, std::optional<Plane>>) {
       if (!v) out[name] = nullptr;
       else out[name] = {{"normal", {v->normal.x(), v->normal.y(), v->normal.z()}}, {"d", v->d}};
@@ -98,6 +97,10 @@ struct Reader {
       auto m = parse_search(j.get<std::string>());
       if (!m) return fail(name, m.message());
       v = *m;
+    } else if constexpr (std::is_same_v<T, CollisionTest>) {
+      if (j == "solid") v = CollisionTest::Solid;
+      else if (j == "shrunk_box") v = CollisionTest::ShrunkBox;
+      else return fail(name, "expected \"solid\" or \"shrunk_box\", got " + j.dump());
     } else if constexpr (std::is_same_v<T, std::optional<Plane>>) {
       if (j.is_null()) {
         v.reset();
@@ -153,6 +156,15 @@ struct Reader {
 };
 
 template <class F>
+void visit(F& f, DepthHoleRules& p) {
+  f("enabled", p.enabled);
+  f("min_jump_m", p.min_jump_m);
+  f("jump_per_m2", p.jump_per_m2);
+  f("projector_baseline_m", p.projector_baseline_m);
+  f("edge_run_px", p.edge_run_px);
+}
+
+template <class F>
 void visit(F& f, EvidenceParams& p) {
   f("depth_inlier_m", p.depth_inlier_m);
   f("depth_inlier_per_m2", p.depth_inlier_per_m2);
@@ -160,6 +172,7 @@ void visit(F& f, EvidenceParams& p) {
   f("ncc_window", p.ncc_window);
   f("site_depth_m", p.site_depth_m);
   f("max_sites", p.max_sites);
+  f("holes", p.holes);
 }
 
 template <class F>
@@ -190,6 +203,9 @@ void visit(F& f, SceneParams& p) {
   f("clutter_weight", p.clutter_weight);
   f("duplicity_weight", p.duplicity_weight);
   f("floating_weight", p.floating_weight);
+  f("collision_test", p.collision_test);
+  f("max_interpenetration_m", p.max_interpenetration_m);
+  f("thin_part_fraction", p.thin_part_fraction);
   f("box_shrink", p.box_shrink);
   f("box_margin_m", p.box_margin_m);
   f("support", p.support);

@@ -106,13 +106,15 @@ json scene_json(const SceneRecord& s) {
                       {"seconds", num(st.seconds)},
                       {"score", num(st.score)}});
   }
-  json collisions = json::array();
+  json collisions = json::array(), depths = json::array();
   for (const auto& [a, b] : s.collisions) collisions.push_back({a, b});
+  for (double d : s.collision_depths_m) depths.push_back(std::isfinite(d) ? json(1e3 * d) : json(nullptr));
   json j = {{"score", num(s.score)},
             {"terms", terms_json(s.terms)},
             {"members_lines", s.members},
             {"groups", groups},
             {"collisions_lines", collisions},
+            {"collision_depths_mm", depths},
             {"search", {{"evaluations", s.evaluations}, {"seconds", num(s.search_s)}}}};
   if (s.support)
     j["support_plane"] = {{"normal", {s.support->normal.x(), s.support->normal.y(), s.support->normal.z()}},
@@ -179,6 +181,9 @@ json scene_params_json(const SceneParams& sp, const SearchParams& search) {
           {"clutter_weight", sp.clutter_weight},
           {"duplicity_weight", sp.duplicity_weight},
           {"floating_weight", sp.floating_weight},
+          {"collision_test", collision_test_name(sp.collision_test)},
+          {"max_interpenetration_m", sp.max_interpenetration_m},
+          {"thin_part_fraction", sp.thin_part_fraction},
           {"box_shrink", sp.box_shrink},
           {"box_margin_m", sp.box_margin_m},
           {"clutter_margin_m", f32(sp.compose.clutter_margin_m)},

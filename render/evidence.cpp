@@ -106,6 +106,7 @@ Status EvidenceParams::validate() const {
     return bad("depth_inlier_per_m2 must be finite and >= 0 (got " + std::to_string(depth_inlier_per_m2) + ")");
   if (!(site_depth_m > 0) || !std::isfinite(site_depth_m))
     return bad("site_depth_m must be finite and > 0 (got " + std::to_string(site_depth_m) + ")");
+  if (Status s = holes.validate(); !s) return bad("holes: " + s.message());
   if (max_sites < 0 || max_sites > kMaxSites)
     return bad("max_sites must be in [0, " + std::to_string(kMaxSites) + "] (got " + std::to_string(max_sites) + ")");
   return {};

@@ -10,7 +10,8 @@
 // z = Z for sites. A constant tolerance is depth_inlier_per_m2 = 0.
 //
 // For each covered pixel i of the tile, with D_hyp the rendered depth and D_obs the observed one:
-//   D_obs == 0                    -> no_depth
+//   D_obs == 0                    -> no_depth (a hole the sensor could have filled)
+//   (a hole it could not have filled, core/depth_holes.hpp, has D_obs = -1 and so is "occluded" below)
 //   |D_obs - D_hyp| <  th         -> inlier (f_D = 1)
 //   D_obs < D_hyp - th            -> occluded: something real is in front (not evidence against)
 //   D_obs > D_hyp + th            -> conflict: the hypothesis would hide a surface that is visibly there
@@ -59,6 +60,9 @@ struct EvidenceParams {
   int ncc_window = 15;            ///< correlation-site window side [px], odd
   float site_depth_m = 0.010f;    ///< a site is self-occluded when the rendered depth at it is nearer by more [m]
   int max_sites = 16;             ///< sites per model taken into account
+  /// Which depth holes the sensor could not have measured (core/depth_holes.hpp): those count as hidden, not as
+  /// missing (render/observed.hpp).
+  DepthHoleRules holes;
 
   Status validate() const;  ///< checks ranges; the message names the field
 };

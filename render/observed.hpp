@@ -1,5 +1,6 @@
 #pragma once
 // The observed frame prepared once for scoring: depth [m] and (hue, saturation, intensity, valid) per pixel.
+#include "core/depth_holes.hpp"
 #include "core/frame.hpp"
 #include "core/image.hpp"
 
@@ -8,7 +9,7 @@ namespace hvs {
 struct ObservedFrame {
   Camera camera;      ///< of the sampled grid: the frame's camera with fx, fy, cx, cy, size divided by `stride`
   int stride = 1;     ///< pixel (u, v) here is frame pixel (stride u, stride v)
-  DepthImage depth;   ///< metres, 0 = not measured
+  DepthImage depth;   ///< metres, 0 = not measured, kExplainedHoleDepth = not measurable (an explained hole)
   Image<Rgba8> hsv;   ///< hsv8() of the colour image; alpha 255 where colour exists, all 0 for range-only frames
   bool has_color = false;
 };
@@ -16,7 +17,13 @@ struct ObservedFrame {
 /// Validates the frame (Frame::validate) and converts its colour once. With `stride` s > 1 only every s-th
 /// pixel in u and v is kept (s^2 fewer pixels to render and compare): sampled pixel (u, v) is frame pixel
 /// (s u, s v) exactly, because the camera becomes (fx/s, fy/s, cx/s, cy/s) with ceil(W/s) x ceil(H/s) pixels.
-Result<ObservedFrame> prepare_observed(const Frame& frame, int stride = 1);
+/// Depth holes that `holes` explains (core/depth_holes.hpp, judged on the full frame) get depth -1 here: every
+/// comparison then finds the observed surface "nearer" than any hypothesis, so they count as hidden (occluded:
+/// no evidence either way) instead of as missing, on the CPU and on the GPU alike; holes it does not explain stay 0.
+Result<ObservedFrame> prepare_observed(const Frame& frame, int stride = 1, const DepthHoleRules& holes = {});
+
+/// The depth an explained hole has in ObservedFrame::depth.
+inline constexpr float kExplainedHoleDepth = -1.0f;
 
 inline constexpr int kMaxPixelStride = 8;  ///< largest accepted stride
 

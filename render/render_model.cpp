@@ -107,6 +107,9 @@ Result<RenderModel> build_render_model(const Model& model, const LodParams& para
   out.textured = !model.texture.empty() && model.uvs.size() == model.positions.size();
   out.texture = out.textured ? model.texture : Image<Rgba8>(1, 1, Rgba8{255, 255, 255, 255});
   out.obb = model.obb;
+  // The model as a solid, for interpenetration (core/solid.hpp): the surface is sampled now, the grid is built
+  // by the first collision test that needs it. A model without area (a degenerate mesh) has none.
+  if (auto solid = SolidModel::create(model)) out.solid = std::move(*solid);
   out.sites = model.sites;
   out.diameter = model.diameter;
   for (const auto& p : model.positions)

@@ -10,6 +10,7 @@
 #include "core/camera.hpp"
 #include "core/model.hpp"
 #include "core/pose.hpp"
+#include "core/solid.hpp"
 
 namespace hvs {
 
@@ -47,6 +48,7 @@ struct RenderModel {
   std::vector<CorrelationSite> sites;  ///< the model's correlation sites (model frame)
   double diameter = 0;
   double bounding_radius = 0;        ///< radius of a sphere about obb.center holding the model [m]
+  std::shared_ptr<const SolidModel> solid;  ///< the model as a solid (core/solid.hpp); null for a surface without area
 };
 
 /// Builds the levels of detail (meshoptimizer's simplifier for meshes, thinned discs for point sets).

@@ -89,6 +89,7 @@ void to_proto(const SceneVerification& s, const std::vector<WireHypothesis>& hyp
     v1::Collision* pc = out->add_collisions();
     pc->set_a(c.a);
     pc->set_b(c.b);
+    if (std::isfinite(c.depth_m)) pc->set_depth_m(c.depth_m);
   }
   out->set_evaluations(s.search.evaluations);
   out->set_search_s(s.search.seconds);

@@ -13,3 +13,7 @@ hvs_add_test(test_collision SOURCES verify/test_collision.cpp LIBS hvs::verify)
 hvs_add_test(test_scene SOURCES verify/test_scene.cpp LIBS hvs::verify GTest::gmock)
 # Scene composition on the GPU against the CPU reference cells.
 hvs_add_test(test_gpu_scene SOURCES verify/test_gpu_scene.cpp LIBS hvs::verify GTest::gmock)
+# Physical consistency from the models: touching at 1 mm never collides, 10 mm in always (core/solid.hpp).
+hvs_add_test(test_collision_solid SOURCES verify/test_collision_solid.cpp LIBS hvs::verify GTest::gmock)
+# Depth holes the sensor could not have measured (core/depth_holes.hpp), and what the evidence makes of them.
+hvs_add_test(test_depth_holes SOURCES core/test_depth_holes.cpp LIBS hvs::verify GTest::gmock)

@@ -1,5 +1,8 @@
 #include "verify/collision.hpp"
 
+#include <algorithm>
+#include <vector>
+
 #include <cmath>
 
 namespace hvs {
@@ -35,6 +38,65 @@ bool boxes_intersect(const WorldBox& a, const WorldBox& b) {
 bool physically_consistent(const OrientedBox& a, const Pose& Ta, const OrientedBox& b, const Pose& Tb,
                            double shrink) {
   return !boxes_intersect(place_box(a, Ta, shrink), place_box(b, Tb, shrink));
+}
+
+namespace {
+
+// The deepest point of `surface` (in its own model frame; T maps it into the probe's frame) inside `probe` [m].
+double surface_depth(const std::vector<Eigen::Vector3f>& surface, const Pose& T, const SolidModel& probe, double best,
+                     double stop_above_m) {
+  for (const Eigen::Vector3f& q : surface) {
+    const double d = -probe.distance(T * q.cast<double>());
+    if (d > best) best = d;
+    if (best > stop_above_m) break;
+  }
+  return best;
+}
+
+}  // namespace
+
+double interpenetration(const SolidModel& a, const Pose& Ta, const SolidModel& b, const Pose& Tb, double stop_above_m) {
+  const Pose T_ab = Ta.inverse() * Tb;  // b's frame -> a's frame
+  const Pose T_ba = T_ab.inverse();
+  // 1. Each surface into the other solid.
+  double best = surface_depth(b.surface(), T_ab, a, 0, stop_above_m);
+  if (best > stop_above_m) return best;
+  best = surface_depth(a.surface(), T_ba, b, best, stop_above_m);
+  if (best > stop_above_m) return best;
+  // 2. The thickness of the shared part: walk the solid with fewer interior cells, evaluate the other's distance
+  // at each cell centre.
+  const bool swap = b.interior().size() < a.interior().size();
+  const SolidModel& walk = swap ? b : a;
+  const SolidModel& probe = swap ? a : b;
+  const Pose& T = swap ? T_ab : T_ba;  // walk frame -> probe frame
+  double ball = 0;  // largest min(depth in walk, depth in probe) so far
+  struct Seed {
+    double v;
+    Eigen::Vector3d p;
+  };
+  std::vector<Seed> seeds;
+  for (const SolidModel::Cell& c : walk.interior()) {
+    if (c.depth <= ball) continue;  // cannot beat the best: min(depth, .) <= depth
+    const Eigen::Vector3d p = c.center.cast<double>();
+    const double d = probe.distance(T * p);
+    if (d >= 0) continue;
+    const double v = std::min<double>(c.depth, -d);
+    seeds.push_back({v, p});
+    if (v > ball) ball = v;
+    if (2 * ball > stop_above_m) return std::max(best, 2 * ball);
+  }
+  // The cells are a lattice: refine the best few on a quarter-cell lattice around them (both distances trilinear).
+  std::sort(seeds.begin(), seeds.end(), [](const Seed& x, const Seed& y) { return x.v > y.v; });
+  const double h = walk.cell_m() / 4;
+  for (size_t k = 0; k < std::min<size_t>(seeds.size(), 8); ++k)
+    for (int i = -2; i <= 2; ++i)
+      for (int j = -2; j <= 2; ++j)
+        for (int l = -2; l <= 2; ++l) {
+          const Eigen::Vector3d p = seeds[k].p + h * Eigen::Vector3d(i, j, l);
+          const double v = std::min(-walk.distance(p), -probe.distance(T * p));
+          if (v > ball) ball = v;
+        }
+  return std::max(best, 2 * ball);
 }
 
 }  // namespace hvs

@@ -14,6 +14,19 @@
 
 namespace hvs {
 
+const char* collision_test_name(CollisionTest t) { return t == CollisionTest::Solid ? "solid" : "shrunk_box"; }
+
+std::string collision_phrase(const SceneProblem& problem, int a, int b, const std::string& b_name) {
+  for (const Collision& c : problem.collisions)
+    if ((c.a == a && c.b == b) || (c.a == b && c.b == a)) {
+      if (!std::isfinite(c.depth_m)) break;
+      char mm[32];
+      std::snprintf(mm, sizeof mm, "%.1f mm", 1e3 * c.depth_m);
+      return "it interpenetrates " + b_name + " by " + mm;
+    }
+  return "its box intersects that of " + b_name;
+}
+
 Status SceneParams::validate() const {
   auto bad = [](const std::string& what) { return Status(Error{"SceneParams: " + what}); };
   if (Status s = compose.validate(); !s) return s;
@@ -22,6 +35,10 @@ Status SceneParams::validate() const {
     if (!(v >= 0) || !std::isfinite(v)) return bad(std::string(name) + " must be finite and >= 0");
   if (!(box_shrink > 0 && box_shrink <= 1)) return bad("box_shrink must be in (0, 1] (got " + std::to_string(box_shrink) + ")");
   if (!(box_margin_m >= 0) || !std::isfinite(box_margin_m)) return bad("box_margin_m must be finite and >= 0");
+  if (!(max_interpenetration_m >= 0) || !std::isfinite(max_interpenetration_m))
+    return bad("max_interpenetration_m must be finite and >= 0");
+  if (!(thin_part_fraction > 0 && thin_part_fraction <= 1))
+    return bad("thin_part_fraction must be in (0, 1] (got " + std::to_string(thin_part_fraction) + ")");
   if (!(max_penetration_m >= 0) || !std::isfinite(max_penetration_m))
     return bad("max_penetration_m must be finite and >= 0");
   if (!(max_float_m >= 0) || !std::isfinite(max_float_m)) return bad("max_float_m must be finite and >= 0");
@@ -147,13 +164,24 @@ Result<SceneProblem> make_scene_problem(SceneCells cells, const std::vector<Hypo
     if (!pb.candidate[i]) continue;
     for (size_t j = i + 1; j < n; ++j) {
       if (!pb.candidate[j]) continue;
-      // Quick reject on bounding spheres before the 15-axis test.
-      if ((shrunk[i].center - shrunk[j].center).norm() > shrunk[i].half.norm() + shrunk[j].half.norm()) continue;
-      if (boxes_intersect(shrunk[i], shrunk[j])) {
-        pb.collisions.push_back({static_cast<int>(i), static_cast<int>(j)});
-        pb.collides[i].push_back(static_cast<int>(j));
-        pb.collides[j].push_back(static_cast<int>(i));
+      Collision c{static_cast<int>(i), static_cast<int>(j)};
+      const bool solids = params.collision_test == CollisionTest::Solid && m[i]->solid && m[j]->solid;
+      if (solids) {  // the full boxes as the broad phase, then the models themselves
+        if ((full[i].center - full[j].center).norm() > full[i].half.norm() + full[j].half.norm()) continue;
+        if (!boxes_intersect(full[i], full[j])) continue;
+        const double tolerance =
+            std::min(params.max_interpenetration_m,
+                     params.thin_part_fraction * std::min(m[i]->solid->thickness(), m[j]->solid->thickness()));
+        c.depth_m = interpenetration(*m[i]->solid, hyps[i].T_cam_model, *m[j]->solid, hyps[j].T_cam_model, tolerance);
+        if (!(c.depth_m > tolerance)) continue;
+      } else {
+        // Quick reject on bounding spheres before the 15-axis test.
+        if ((shrunk[i].center - shrunk[j].center).norm() > shrunk[i].half.norm() + shrunk[j].half.norm()) continue;
+        if (!boxes_intersect(shrunk[i], shrunk[j])) continue;
       }
+      pb.collisions.push_back(c);
+      pb.collides[i].push_back(static_cast<int>(j));
+      pb.collides[j].push_back(static_cast<int>(i));
     }
   }
   if (support)

@@ -27,6 +27,7 @@
 // neutral. Every term is a sum over cells, and cells of hypotheses whose tiles never overlap are disjoint,
 // so the score splits exactly into independent groups (connected components of "share a cell", "collide",
 // "may support"); each is searched on its own (verify/search.hpp).
+#include <limits>
 #include <optional>
 #include <string>
 #include <vector>
@@ -39,6 +40,9 @@
 
 namespace hvs {
 
+enum class CollisionTest { Solid, ShrunkBox };
+const char* collision_test_name(CollisionTest t);  ///< "solid", "shrunk_box"
+
 struct SceneParams {
   ComposeParams compose;          ///< clutter_margin_m: "near a member's box" for L(X) [m]
   double conflict_weight = 1.0;   ///< w_conflict: a conflicting pixel costs as much as an inlier earns
@@ -47,7 +51,19 @@ struct SceneParams {
   double clutter_weight = 0.0;
   double duplicity_weight = 1.0;  ///< w_dup: a pixel explained twice cancels one explanation
   double floating_weight = 0.5;   ///< w_float, per rendered pixel of an unsupported floating member
-  double box_shrink = 0.9;        ///< collision boxes are shrunk about their centre by this factor
+  /// How two members may not overlap. Solid (the default): the models themselves may touch but not interpenetrate
+  /// deeper than max_interpenetration_m, decided for the pairs whose full boxes intersect. ShrunkBox: the seed
+  /// system's rule, the boxes shrunk by box_shrink and box_margin_m must not intersect (kept for comparison).
+  CollisionTest collision_test = CollisionTest::Solid;
+  /// The pose noise of touching objects [m]: deeper interpenetration is a collision. The YCB-Video ground truth
+  /// has the sugar box 5 mm into the potted-meat can (6 mm into the pitcher); a duplicate, or an object inside
+  /// another, goes far deeper.
+  double max_interpenetration_m = 0.008;
+  /// ... but never more than this fraction of the thinner model's thickness (SolidModel::thickness(), the
+  /// diameter of the largest ball inside it): two copies of a 3.5 mm shell crossing each other share less than
+  /// 8 mm, yet half its material inside another object is no touching pose. (0, 1].
+  double thin_part_fraction = 0.5;
+  double box_shrink = 0.9;        ///< ShrunkBox: collision boxes are shrunk about their centre by this factor
   /// ... and each face moved in by at least this much [m]: the pose noise of touching objects. The YCB-Video
   /// ground truth of frame 2/2 has the sugar box and the potted-meat can 5 mm into each other (6 mm for the
   /// sugar box and the pitcher), more than 10 % of the sugar box's 2.3-cm half thickness.
@@ -77,6 +93,10 @@ struct SceneTerms {
 
 struct Collision {
   int a = -1, b = -1;  ///< hypothesis indices, a < b
+  /// How deep they interpenetrate [m] (verify/collision.hpp interpenetration(); CollisionTest::Solid), at least
+  /// the tolerance (SceneParams::max_interpenetration_m, thin_part_fraction); NaN for the shrunk-box rule, which
+  /// measures nothing.
+  double depth_m = std::numeric_limits<double>::quiet_NaN();
 };
 
 /// Everything the search needs about one frame's hypotheses: cells, collisions, support relations.
@@ -98,6 +118,10 @@ struct SceneProblem {
 
 /// Builds the problem: `individually_accepted` per hypothesis (ignored when !candidates_must_pass);
 /// `rendered_px` per hypothesis (grid pixels, HypothesisEvidence::rendered_px).
+/// How a rejection's detail text names the collision of hypothesis a with b (called `b_name`): "it interpenetrates
+/// line 4 by 10.6 mm" (the solid test) or "its box intersects that of line 4" (the shrunk-box rule).
+std::string collision_phrase(const SceneProblem& problem, int a, int b, const std::string& b_name);
+
 Result<SceneProblem> make_scene_problem(SceneCells cells, const std::vector<Hypothesis>& hyps,
                                         const RenderModelLibrary& models,
                                         const std::vector<uint8_t>& individually_accepted,

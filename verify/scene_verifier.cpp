@@ -14,7 +14,7 @@ Result<SceneVerification> verify_scene(EvidenceBackend& backend, const RenderMod
   if (Status s = params.validate(); !s) return s.error();
   if (Status s = scene.validate(); !s) return s.error();
   if (Status s = search.validate(); !s) return s.error();
-  auto observed = prepare_observed(frame, params.pixel_stride);
+  auto observed = prepare_observed(frame, params.pixel_stride, params.evidence.holes);
   if (!observed) return observed.error();
   // The support plane first: its points are never clutter (render/scene_cells.hpp).
   SceneParams used = scene;
@@ -71,7 +71,8 @@ Result<SceneVerification> verify_scene(EvidenceBackend& backend, const RenderMod
       }
     if (blocker >= 0) {
       r.verdict.reason = RejectReason::Collision;
-      std::snprintf(buf, sizeof buf, "its box intersects that of hypothesis %d, a member of the best scene", blocker);
+      std::snprintf(buf, sizeof buf, "%s, a member of the best scene",
+                    collision_phrase(pb, static_cast<int>(i), blocker, "hypothesis " + std::to_string(blocker)).c_str());
     } else {
       r.verdict.reason = RejectReason::NotInBestScene;
       std::snprintf(buf, sizeof buf, "adding it changes the scene score by %.0f px", r.marginal);

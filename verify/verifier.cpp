@@ -139,7 +139,7 @@ Result<std::vector<HypothesisResult>> verify_hypotheses(EvidenceBackend& backend
                                                         const VerifyParams& params) {
   if (Status s = params.validate(); !s) return s.error();
   // The frame's colour is converted once for all hypotheses (on the sampled grid when pixel_stride > 1).
-  auto observed = prepare_observed(frame, params.pixel_stride);
+  auto observed = prepare_observed(frame, params.pixel_stride, params.evidence.holes);
   if (!observed) return observed.error();
   auto evidence = backend.score(*observed, hyps);
   if (!evidence) return evidence.error();

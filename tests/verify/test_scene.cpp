@@ -179,6 +179,7 @@ TEST(SceneSearch, DuplicatesThatDoNotCollideAreRemovedByTheDuplicityTerm) {
   Synthetic s;
   s.observe({{1, at(0.0, 0.0, 0.5, 20), 1}});
   SceneParams scene;
+  scene.collision_test = CollisionTest::ShrunkBox;  // the seed system's rule, with
   scene.box_shrink = 0.01;  // boxes shrunk to points: the two cannot collide, only D(X) separates them
   auto v = s.verify({{1, at(0.0, 0.0, 0.5, 20), 1}, {1, at(0.0, 0.003, 0.5, 20), 1}}, scene);
   ASSERT_TRUE(v.ok()) << v.message();
