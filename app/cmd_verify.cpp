@@ -26,20 +26,6 @@ namespace hvs::app {
 using namespace hvs::pipeline;
 namespace {
 
-// The verifier's collision text (verify/scene.hpp collision_phrase) with the blocker named by its CSV line.
-std::string collision_detail(const SceneRecord& scene, int line, int blocker_line) {
-  std::string what = "its box intersects that of line " + std::to_string(blocker_line);
-  for (size_t k = 0; k < scene.collisions.size() && k < scene.collision_depths_m.size(); ++k) {
-    const auto [a, b] = scene.collisions[k];
-    if (((a == line && b == blocker_line) || (a == blocker_line && b == line)) && std::isfinite(scene.collision_depths_m[k])) {
-      char mm[32];
-      std::snprintf(mm, sizeof mm, "%.1f mm", 1e3 * scene.collision_depths_m[k]);
-      what = "it interpenetrates line " + std::to_string(blocker_line) + " by " + mm;
-    }
-  }
-  return what + ", a member of the best scene";
-}
-
 /// One image's verdicts as a table on stdout, best first.
 void print_image(const ImageRecord& im, const std::vector<HypothesisResult>& results,
                  const std::vector<int>& line_of) {
@@ -227,8 +213,7 @@ int run_verify(const VerifyCommandArgs& args) {
           rec.groups.push_back(std::move(lines));
         }
         for (const Collision& c : sv->problem.collisions) {
-          rec.collisions.emplace_back(line_of[c.a], line_of[c.b]);
-          rec.collision_depths_m.push_back(c.depth_m);
+          rec.collisions.push_back({line_of[c.a], line_of[c.b], c.depth_m});
         }
         rec.group_stats = sv->search.groups;
         rec.evaluations = sv->search.evaluations;
@@ -258,7 +243,9 @@ int run_verify(const VerifyCommandArgs& args) {
       if (r.verdict.reason == RejectReason::Collision && rec.result)  // name the blocker by its CSV line
         for (int o : r.collides_with)
           if (im.scene && std::count(im.scene->members.begin(), im.scene->members.end(), line_of[o])) {
-            rec.result->verdict.detail = collision_detail(*im.scene, line_of[r.index], line_of[o]);
+            rec.result->verdict.detail = collision_phrase(im.scene->collisions, line_of[r.index], line_of[o],
+                                                          "line " + std::to_string(line_of[o])) +
+                                         ", a member of the best scene";
             break;
           }
       if (!r.verdict.accepted) continue;

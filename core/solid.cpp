@@ -17,6 +17,7 @@ struct SolidModel::Grid {
   std::vector<float> value;  ///< x fastest
   std::vector<Cell> interior;
   std::vector<Eigen::Vector3f> surface;
+  double thickness = 0;  ///< 2 x the deepest interior cell
   float at(int x, int y, int z) const { return value[(static_cast<size_t>(z) * ny + y) * nx + x]; }
 };
 
@@ -174,8 +175,10 @@ void SolidModel::prepare() const {
     for (int z = 0; z < g->nz; ++z)
       for (int y = 0; y < g->ny; ++y)
         for (int x = 0; x < g->nx; ++x)
-          if (const float v = g->at(x, y, z); v < 0)
+          if (const float v = g->at(x, y, z); v < 0) {
             g->interior.push_back({(g->origin + g->cell * Eigen::Vector3d(x, y, z)).cast<float>(), -v});
+            g->thickness = std::max(g->thickness, -2.0 * v);
+          }
     // One surface sample per cell, the first in sample order (deterministic).
     std::vector<uint8_t> taken(g->value.size(), 0);
     for (const auto& p : samples_) {
@@ -217,9 +220,7 @@ const std::vector<Eigen::Vector3f>& SolidModel::surface() const {
 
 double SolidModel::thickness() const {
   prepare();
-  double deepest = 0;
-  for (const Cell& c : grid_->interior) deepest = std::max<double>(deepest, c.depth);
-  return 2 * deepest;
+  return grid_->thickness;
 }
 
 double SolidModel::cell_m() const {

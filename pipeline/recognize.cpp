@@ -441,10 +441,7 @@ SceneRecord scene_record(const SceneVerification& sv, size_t n) {
   for (size_t i = 0; i < n; ++i)
     if (sv.search.in[i]) scene.members.push_back(static_cast<int>(i));
   scene.groups = sv.problem.groups;
-  for (const Collision& c : sv.problem.collisions) {
-    scene.collisions.emplace_back(c.a, c.b);
-    scene.collision_depths_m.push_back(c.depth_m);
-  }
+  scene.collisions = sv.problem.collisions;
   scene.group_stats = sv.search.groups;
   scene.evaluations = sv.search.evaluations;
   scene.search_s = sv.search.seconds;

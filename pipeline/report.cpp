@@ -107,8 +107,10 @@ json scene_json(const SceneRecord& s) {
                       {"score", num(st.score)}});
   }
   json collisions = json::array(), depths = json::array();
-  for (const auto& [a, b] : s.collisions) collisions.push_back({a, b});
-  for (double d : s.collision_depths_m) depths.push_back(std::isfinite(d) ? json(1e3 * d) : json(nullptr));
+  for (const Collision& c : s.collisions) {
+    collisions.push_back({c.a, c.b});
+    depths.push_back(std::isfinite(c.depth_m) ? json(1e3 * c.depth_m) : json(nullptr));
+  }
   json j = {{"score", num(s.score)},
             {"terms", terms_json(s.terms)},
             {"members_lines", s.members},

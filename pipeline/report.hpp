@@ -27,8 +27,7 @@ struct SceneRecord {
   SceneTerms terms;              ///< of X*
   std::vector<int> members;      ///< CSV lines of X*
   std::vector<std::vector<int>> groups;             ///< CSV lines per independent group
-  std::vector<std::pair<int, int>> collisions;      ///< CSV line pairs that may not be members together
-  std::vector<double> collision_depths_m;           ///< per pair: how deep they interpenetrate [m]; NaN = box rule
+  std::vector<Collision> collisions;                ///< pairs (CSV lines) that may not be members together
   std::vector<GroupStats> group_stats;              ///< members as CSV lines
   uint64_t evaluations = 0;
   double search_s = 0;

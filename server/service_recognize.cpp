@@ -65,11 +65,11 @@ void fill_recognize(const RecognizeWireInput& in, const JobOutput& out, v1::Reco
     t->set_duplicity(s.terms.duplicity);
     t->set_floating(s.terms.floating);
     t->set_consistent(s.terms.consistent);
-    for (size_t k = 0; k < s.collisions.size(); ++k) {
+    for (const Collision& sc : s.collisions) {
       v1::Collision* c = vs->add_collisions();
-      c->set_a(s.collisions[k].first);
-      c->set_b(s.collisions[k].second);
-      if (k < s.collision_depths_m.size() && std::isfinite(s.collision_depths_m[k])) c->set_depth_m(s.collision_depths_m[k]);
+      c->set_a(sc.a);
+      c->set_b(sc.b);
+      if (std::isfinite(sc.depth_m)) c->set_depth_m(sc.depth_m);
     }
     vs->set_evaluations(s.evaluations);
     vs->set_search_s(s.search_s);

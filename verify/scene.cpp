@@ -16,8 +16,8 @@ namespace hvs {
 
 const char* collision_test_name(CollisionTest t) { return t == CollisionTest::Solid ? "solid" : "shrunk_box"; }
 
-std::string collision_phrase(const SceneProblem& problem, int a, int b, const std::string& b_name) {
-  for (const Collision& c : problem.collisions)
+std::string collision_phrase(const std::vector<Collision>& collisions, int a, int b, const std::string& b_name) {
+  for (const Collision& c : collisions)
     if ((c.a == a && c.b == b) || (c.a == b && c.b == a)) {
       if (!std::isfinite(c.depth_m)) break;
       char mm[32];

@@ -118,9 +118,9 @@ struct SceneProblem {
 
 /// Builds the problem: `individually_accepted` per hypothesis (ignored when !candidates_must_pass);
 /// `rendered_px` per hypothesis (grid pixels, HypothesisEvidence::rendered_px).
-/// How a rejection's detail text names the collision of hypothesis a with b (called `b_name`): "it interpenetrates
-/// line 4 by 10.6 mm" (the solid test) or "its box intersects that of line 4" (the shrunk-box rule).
-std::string collision_phrase(const SceneProblem& problem, int a, int b, const std::string& b_name);
+/// How a rejection's detail text names the collision of a with b (called `b_name`) found in `collisions`: "it
+/// interpenetrates line 4 by 10.6 mm" (the solid test) or "its box intersects that of line 4" (the shrunk-box rule).
+std::string collision_phrase(const std::vector<Collision>& collisions, int a, int b, const std::string& b_name);
 
 Result<SceneProblem> make_scene_problem(SceneCells cells, const std::vector<Hypothesis>& hyps,
                                         const RenderModelLibrary& models,

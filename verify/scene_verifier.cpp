@@ -72,7 +72,7 @@ Result<SceneVerification> verify_scene(EvidenceBackend& backend, const RenderMod
     if (blocker >= 0) {
       r.verdict.reason = RejectReason::Collision;
       std::snprintf(buf, sizeof buf, "%s, a member of the best scene",
-                    collision_phrase(pb, static_cast<int>(i), blocker, "hypothesis " + std::to_string(blocker)).c_str());
+                    collision_phrase(pb.collisions, static_cast<int>(i), blocker, "hypothesis " + std::to_string(blocker)).c_str());
     } else {
       r.verdict.reason = RejectReason::NotInBestScene;
       std::snprintf(buf, sizeof buf, "adding it changes the scene score by %.0f px", r.marginal);

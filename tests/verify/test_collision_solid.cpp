@@ -145,54 +145,55 @@ TEST(SolidCollision, TheSyntheticModelsTouchingAt1mmNeverInterpenetrateAndPushed
   EXPECT_EQ(cases, 24);
 }
 
-TEST(SolidCollision, TheYcbvGroundTruthPairsDoNotInterpenetrate) {
-  const std::string ds_root = kData + "/ycbv_sample";
-  auto ds = open_bop_dataset(ds_root);
-  ASSERT_TRUE(ds.ok());
-  int pairs = 0;
-  for (int scene : ds->scene_ids()) {
-    auto gt = read_scene_gt(ds->scene_dir(scene) + "/scene_gt.json");
-    ASSERT_TRUE(gt.ok());
-    for (const auto& [im, inst] : *gt)
-      for (size_t i = 0; i < inst.size(); ++i)
-        for (size_t j = i + 1; j < inst.size(); ++j) {
-          Shape a = shape(ds_root, inst[i].obj_id), b = shape(ds_root, inst[j].obj_id);
-          const double d = interpenetration(*a.solid, inst[i].T_cam_model, *b.solid, inst[j].T_cam_model);
-          std::printf("  scene %d image %d: obj %d / obj %d interpenetrate %.1f mm\n", scene, im, inst[i].obj_id,
-                      inst[j].obj_id, 1e3 * d);
-          EXPECT_LE(d, kTolerance) << "obj " << inst[i].obj_id << " / " << inst[j].obj_id;
-          ++pairs;
-        }
-  }
-  EXPECT_GE(pairs, 6);
-}
-
-TEST(SolidCollision, TheBenchmarksGroundTruthPairsDoNotInterpenetrate) {
-  // hv_synthetic_dev's scenes: objects resting 0.5-2 mm apart (checked with mesh distance queries, its README).
-  const std::string root = kData + "/hv_synthetic_dev/dataset";
+/// Every pair of ground-truth instances in one image of a BOP dataset, and how deep their models interpenetrate.
+struct GtPair {
+  int scene, im, obj_a, obj_b;
+  double depth_m;
+};
+std::vector<GtPair> ground_truth_pairs(const std::string& root) {
   auto ds = open_bop_dataset(root);
-  ASSERT_TRUE(ds.ok());
+  EXPECT_TRUE(ds.ok()) << ds.message();
+  if (!ds.ok()) return {};
   std::map<int, Shape> shapes;
-  int pairs = 0;
-  double worst = 0;
+  std::vector<GtPair> out;
   for (int scene : ds->scene_ids()) {
     auto gt = read_scene_gt(ds->scene_dir(scene) + "/scene_gt.json");
-    ASSERT_TRUE(gt.ok());
+    EXPECT_TRUE(gt.ok()) << gt.message();
+    if (!gt.ok()) continue;
     for (const auto& [im, inst] : *gt)
       for (size_t i = 0; i < inst.size(); ++i)
         for (size_t j = i + 1; j < inst.size(); ++j) {
           for (int id : {inst[i].obj_id, inst[j].obj_id})
             if (!shapes.count(id)) shapes.emplace(id, shape(root, id));
-          const double d = interpenetration(*shapes.at(inst[i].obj_id).solid, inst[i].T_cam_model,
-                                            *shapes.at(inst[j].obj_id).solid, inst[j].T_cam_model);
-          if (d > 0) std::printf("  scene %d: obj %d / obj %d %.1f mm\n", scene, inst[i].obj_id, inst[j].obj_id, 1e3 * d);
-          worst = std::max(worst, d);
-          EXPECT_LE(d, kTolerance) << "scene " << scene << " obj " << inst[i].obj_id << " / " << inst[j].obj_id;
-          ++pairs;
+          out.push_back({scene, im, inst[i].obj_id, inst[j].obj_id,
+                         interpenetration(*shapes.at(inst[i].obj_id).solid, inst[i].T_cam_model,
+                                          *shapes.at(inst[j].obj_id).solid, inst[j].T_cam_model)});
         }
   }
-  std::printf("  %d pairs, the deepest %.1f mm\n", pairs, 1e3 * worst);
-  EXPECT_GE(pairs, 20);
+  return out;
+}
+
+TEST(SolidCollision, TheYcbvGroundTruthPairsDoNotInterpenetrate) {
+  const std::vector<GtPair> pairs = ground_truth_pairs(kData + "/ycbv_sample");
+  for (const GtPair& p : pairs) {
+    std::printf("  scene %d image %d: obj %d / obj %d interpenetrate %.1f mm\n", p.scene, p.im, p.obj_a, p.obj_b,
+                1e3 * p.depth_m);
+    EXPECT_LE(p.depth_m, kTolerance) << "obj " << p.obj_a << " / " << p.obj_b;
+  }
+  EXPECT_GE(pairs.size(), 6u);
+}
+
+TEST(SolidCollision, TheBenchmarksGroundTruthPairsDoNotInterpenetrate) {
+  // hv_synthetic_dev's scenes: objects resting 0.5-2 mm apart (checked with mesh distance queries, its README).
+  const std::vector<GtPair> pairs = ground_truth_pairs(kData + "/hv_synthetic_dev/dataset");
+  double worst = 0;
+  for (const GtPair& p : pairs) {
+    if (p.depth_m > 0) std::printf("  scene %d: obj %d / obj %d %.1f mm\n", p.scene, p.obj_a, p.obj_b, 1e3 * p.depth_m);
+    worst = std::max(worst, p.depth_m);
+    EXPECT_LE(p.depth_m, kTolerance) << "scene " << p.scene << " obj " << p.obj_a << " / " << p.obj_b;
+  }
+  std::printf("  %zu pairs, the deepest %.1f mm\n", pairs.size(), 1e3 * worst);
+  EXPECT_GE(pairs.size(), 20u);
 }
 
 TEST(SolidCollision, TheBenchmarksInterpenetratingDuplicatesAlwaysCollide) {
