@@ -62,6 +62,10 @@ TEST(PipelineParams, MistakesAreRefusedNamingTheFieldAndChangeNothing) {
       {R"({"scene": {"support": {"normal": [0, 0, 0], "d": 1}}})", "scene.support: the normal must be"},
       {R"({"verify": {"min_inlier_fraction": 1.5}})", "min_inlier_fraction"},  // validate(): out of [0, 1]
       {R"({"recognize": {"cluster": {"tolerance_m": -1}}})", "recognize: cluster: "},
+      {R"({"scene": {"collision_test": "mesh"}})", "scene.collision_test: expected \"solid\" or \"shrunk_box\""},
+      {R"({"scene": {"max_interpenetration_m": -0.001}})", "max_interpenetration_m must be finite and >= 0"},
+      {R"({"scene": {"thin_part_fraction": 0}})", "thin_part_fraction must be in (0, 1]"},
+      {R"({"verify": {"evidence": {"holes": {"projector_baseline_m": -1}}}})", "holes: DepthHoleRules: projector_baseline_m must be finite and >= 0"},
       {R"({"hvs_params_version": 2})", "hvs_params_version: only version 1 is known"},
       {R"([1, 2])", "expected a JSON object"},
   };
