@@ -5,6 +5,8 @@
 #include <cmath>
 #include <limits>
 #include <sstream>
+#include <string>
+#include <unordered_map>
 
 #include "core/normals.hpp"
 #include "core/point_ops.hpp"
@@ -60,6 +62,18 @@ double box_volume(const OrientedBox& b) {
   // A tiny floor keeps flat and degenerate boxes comparable.
   const Eigen::Vector3d e = b.half_extents.array() + 1e-12;
   return e.prod();
+}
+
+/// Vertex ids after welding equal positions (bitwise equal floats: seams duplicate vertices exactly).
+std::vector<uint32_t> weld_by_position(const std::vector<Eigen::Vector3f>& positions) {
+  std::unordered_map<std::string, uint32_t> first;
+  first.reserve(positions.size());
+  std::vector<uint32_t> id(positions.size());
+  for (size_t i = 0; i < positions.size(); ++i) {
+    const std::string key(reinterpret_cast<const char*>(positions[i].data()), 3 * sizeof(float));
+    id[i] = first.emplace(key, static_cast<uint32_t>(i)).first->second;
+  }
+  return id;
 }
 
 }  // namespace
@@ -132,6 +146,53 @@ OrientedBox fit_oriented_box(const std::vector<Eigen::Vector3f>& points) {
   if (axes.determinant() < 0) axes.col(2) = -axes.col(2);
   const OrientedBox pca = box_along(points, axes);
   return box_volume(pca) < box_volume(aabb) ? pca : aabb;
+}
+
+std::vector<std::string> orient_mesh_outward(Model& m, const MeshOrientParams& p) {
+  std::vector<std::string> notes;
+  if (m.kind != ModelKind::Mesh || m.indices.size() < 12) return notes;
+  const std::vector<uint32_t> id = weld_by_position(m.positions);
+  Eigen::Vector3d o = Eigen::Vector3d::Zero();  // the apex of the cones that close the holes
+  for (const auto& x : m.positions) o += x.cast<double>();
+  o /= static_cast<double>(m.positions.size());
+  // Directed edges of the welded mesh: consistently wound iff none appears twice; its reverse missing: a border.
+  std::unordered_map<uint64_t, int> directed;
+  directed.reserve(m.indices.size());
+  auto key = [](uint32_t a, uint32_t b) { return (static_cast<uint64_t>(a) << 32) | b; };
+  double volume6 = 0;  // six times the signed volume about o
+  for (size_t f = 0; f + 2 < m.indices.size(); f += 3) {
+    const uint32_t v[3] = {id[m.indices[f]], id[m.indices[f + 1]], id[m.indices[f + 2]]};
+    if (v[0] == v[1] || v[1] == v[2] || v[0] == v[2]) continue;  // degenerate after welding: no edge, no volume
+    for (int k = 0; k < 3; ++k)
+      if (++directed[key(v[k], v[(k + 1) % 3])] > 1) return notes;  // an edge wound twice the same way
+    const Eigen::Vector3d a = m.positions[v[0]].cast<double>() - o, b = m.positions[v[1]].cast<double>() - o,
+                          c = m.positions[v[2]].cast<double>() - o;
+    volume6 += a.dot(b.cross(c));
+  }
+  size_t border = 0;
+  for (const auto& entry : directed) border += !directed.count((entry.first << 32) | (entry.first >> 32));
+  if (static_cast<double>(border) > p.max_border_fraction * static_cast<double>(directed.size())) return notes;
+  const double box = 8 * m.obb.half_extents.prod();
+  if (!(std::abs(volume6) / 6 >= p.min_volume_fraction * box)) return notes;  // no solid to speak of
+  if (volume6 < 0) {
+    for (size_t f = 0; f + 2 < m.indices.size(); f += 3) std::swap(m.indices[f + 1], m.indices[f + 2]);
+    for (auto& n : m.normals) n = -n;
+    std::ostringstream os;
+    os.precision(3);
+    os << "the mesh was inside out (signed volume " << volume6 / 6 * 1e6 << " cm^3";
+    if (border) os << " with its " << border << " border edges closed";
+    os << "); its triangles and normals were turned outward";
+    notes.push_back(os.str());
+  }
+  if (m.normals.size() != m.positions.size()) return notes;
+  const std::vector<Eigen::Vector3f> faces = area_weighted_normals(m);
+  size_t flipped = 0;
+  for (size_t i = 0; i < m.normals.size(); ++i)
+    if (m.normals[i].dot(faces[i]) < 0) m.normals[i] = -m.normals[i], ++flipped;
+  if (flipped)
+    notes.push_back(std::to_string(flipped) + " of " + std::to_string(m.normals.size()) +
+                    " vertex normals pointed against their triangles and were turned round");
+  return notes;
 }
 
 Status finalize_model(Model& m, const std::string& what) {
@@ -212,6 +273,7 @@ Status finalize_model(Model& m, const std::string& what) {
 
   m.obb = fit_oriented_box(m.positions);
   m.diameter = point_set_diameter(m.positions);
+  for (std::string& note : orient_mesh_outward(m)) m.notes.push_back(std::move(note));  // uses the box
   if (m.kind == ModelKind::PointSet && m.radii.empty()) m.radii.assign(n, detail::estimate_point_radius(m.positions));
   return Status::Ok();
 }

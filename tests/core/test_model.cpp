@@ -4,6 +4,7 @@
 
 #include <Eigen/Geometry>
 #include <algorithm>
+#include <cmath>
 #include <limits>
 #include <random>
 
@@ -135,6 +136,143 @@ TEST(CoreFinalize, NormalisesGivenNormalsAndRepairsZeroOnes) {
   EXPECT_TRUE(m.normals[0].isApprox(Eigen::Vector3f(0, 0, -1)));
   EXPECT_NEAR(m.normals[1].norm(), 1.0f, 1e-6f);  // recomputed from the faces
   EXPECT_GT(m.normals[1].x(), 0);
+}
+
+double signed_volume(const Model& m) {
+  double v6 = 0;
+  for (size_t f = 0; f + 2 < m.indices.size(); f += 3)
+    v6 += m.positions[m.indices[f]].cast<double>().dot(
+        m.positions[m.indices[f + 1]].cast<double>().cross(m.positions[m.indices[f + 2]].cast<double>()));
+  return v6 / 6;
+}
+
+/// Unit cube with 24 vertices (4 per face, as flat shading and texture seams store it), outward faces.
+Model seam_cube() {
+  Model m;
+  for (int axis = 0; axis < 3; ++axis)
+    for (int side = 0; side < 2; ++side) {
+      const uint32_t base = static_cast<uint32_t>(m.positions.size());
+      const int u = (axis + 1) % 3, v = (axis + 2) % 3;
+      for (int k = 0; k < 4; ++k) {
+        Eigen::Vector3f p = Eigen::Vector3f::Zero();
+        p[axis] = static_cast<float>(side);
+        p[u] = static_cast<float>(k == 1 || k == 2);
+        p[v] = static_cast<float>(k >= 2);
+        m.positions.push_back(p);
+      }
+      // (u, v, axis) is right-handed: counter-clockwise in (u, v) faces +axis.
+      const std::vector<uint32_t> out_plus = {base, base + 1, base + 2, base, base + 2, base + 3};
+      const std::vector<uint32_t> out_minus = {base, base + 2, base + 1, base, base + 3, base + 2};
+      for (uint32_t i : side ? out_plus : out_minus) m.indices.push_back(i);
+    }
+  return m;
+}
+
+void reverse_winding(Model& m) {
+  for (size_t f = 0; f + 2 < m.indices.size(); f += 3) std::swap(m.indices[f + 1], m.indices[f + 2]);
+}
+
+TEST(CoreOrient, AnInsideOutClosedMeshIsTurnedOutwardWithANote) {
+  for (bool seams : {false, true}) {
+    SCOPED_TRACE(seams ? "cube with seam vertices" : "tetrahedron");
+    Model m = seams ? seam_cube() : tetrahedron();
+    const Eigen::Vector3f c = seams ? Eigen::Vector3f::Constant(0.5f) : Eigen::Vector3f::Constant(0.25f);
+    ASSERT_GT(signed_volume(m), 0);
+    reverse_winding(m);
+    // The file's normals agree with its (inside-out) faces: both point in, as in hv_synthetic_dev's obj 5 and 8.
+    for (const auto& p : m.positions) m.normals.push_back((c - p).normalized());
+    ASSERT_TRUE(finalize_model(m, "inside_out").ok());
+    EXPECT_GT(signed_volume(m), 0);
+    for (size_t i = 0; i < m.positions.size(); ++i)
+      EXPECT_GT(m.normals[i].dot(m.positions[i] - c), 0) << "vertex " << i;
+    ASSERT_EQ(m.notes.size(), 1u);
+    EXPECT_THAT(m.notes[0], HasSubstr("inside out"));
+  }
+}
+
+TEST(CoreOrient, OutwardAndOpenMeshesAreLeftAsTheyAre) {
+  Model good = seam_cube();
+  const std::vector<uint32_t> indices = good.indices;
+  ASSERT_TRUE(finalize_model(good, "cube").ok());
+  EXPECT_EQ(good.indices, indices);
+  EXPECT_TRUE(good.notes.empty());
+  // A box with its top face removed, wound inside out: a surface patch (4 of 30 edges on its border), outward
+  // is not defined, nothing changes.
+  Model open = seam_cube();
+  open.indices.resize(open.indices.size() - 6);
+  reverse_winding(open);
+  const std::vector<uint32_t> open_indices = open.indices;
+  ASSERT_TRUE(finalize_model(open, "open").ok());
+  EXPECT_EQ(open.indices, open_indices);
+  EXPECT_TRUE(open.notes.empty());
+  // A closed mesh wound inconsistently (one face turned): left alone as well.
+  Model mixed = tetrahedron();
+  std::swap(mixed.indices[1], mixed.indices[2]);
+  ASSERT_TRUE(finalize_model(mixed, "mixed").ok());
+  EXPECT_TRUE(mixed.notes.empty());
+}
+
+/// A latitude-longitude sphere of radius 1 about c (outward), `rings` x `segments` quads between two poles.
+Model sphere(const Eigen::Vector3f& c, int rings, int segments) {
+  Model m;
+  m.positions.push_back(c + Eigen::Vector3f::UnitZ());
+  for (int r = 1; r < rings; ++r)
+    for (int k = 0; k < segments; ++k) {
+      const float th = static_cast<float>(M_PI * r / rings), ph = static_cast<float>(2 * M_PI * k / segments);
+      m.positions.push_back(c + Eigen::Vector3f(std::sin(th) * std::cos(ph), std::sin(th) * std::sin(ph), std::cos(th)));
+    }
+  m.positions.push_back(c - Eigen::Vector3f::UnitZ());
+  const uint32_t south = static_cast<uint32_t>(m.positions.size() - 1);
+  auto at = [&](int r, int k) { return static_cast<uint32_t>(1 + (r - 1) * segments + (k % segments)); };
+  for (int k = 0; k < segments; ++k) {
+    m.indices.insert(m.indices.end(), {0u, at(1, k), at(1, k + 1)});
+    m.indices.insert(m.indices.end(), {south, at(rings - 1, k + 1), at(rings - 1, k)});
+    for (int r = 1; r + 1 < rings; ++r)
+      m.indices.insert(m.indices.end(), {at(r, k), at(r + 1, k), at(r + 1, k + 1), at(r, k), at(r + 1, k + 1), at(r, k + 1)});
+  }
+  return m;
+}
+
+TEST(CoreOrient, AnInsideOutMeshWithSmallHolesIsTurnedOutward) {
+  // Like a scan with an open bottom (the Stanford bunny has 144 border edges among 24,000): the holes are closed
+  // by cones to the centroid, off the origin so that the signed volume must be taken about it.
+  const Eigen::Vector3f c(3, -2, 5);
+  Model m = sphere(c, 16, 24);
+  ASSERT_GT(signed_volume(m), 0);
+  m.indices.erase(m.indices.begin() + 3 * 40, m.indices.begin() + 3 * 43);  // three triangles: holes
+  reverse_winding(m);
+  ASSERT_TRUE(finalize_model(m, "sphere").ok());
+  for (size_t i = 0; i < m.positions.size(); ++i)
+    if (m.normals[i].squaredNorm() > 0) EXPECT_GT(m.normals[i].dot(m.positions[i] - c), 0) << "vertex " << i;
+  ASSERT_EQ(m.notes.size(), 1u);
+  EXPECT_THAT(m.notes[0], HasSubstr("border edges closed"));
+  // A flat sheet has no inside: a 6 x 6 grid of squares wound either way is left alone.
+  for (bool reversed : {false, true}) {
+    Model sheet;
+    for (int y = 0; y <= 6; ++y)
+      for (int x = 0; x <= 6; ++x) sheet.positions.emplace_back(x, y, 0);
+    for (uint32_t y = 0; y < 6; ++y)
+      for (uint32_t x = 0; x < 6; ++x) {
+        const uint32_t a = y * 7 + x;
+        sheet.indices.insert(sheet.indices.end(), {a, a + 1, a + 8, a, a + 8, a + 7});
+      }
+    if (reversed) reverse_winding(sheet);
+    const auto before = sheet.indices;
+    ASSERT_TRUE(finalize_model(sheet, "sheet").ok());
+    EXPECT_EQ(sheet.indices, before);
+    EXPECT_TRUE(sheet.notes.empty());
+  }
+}
+
+TEST(CoreOrient, GivenNormalsPointingIntoAClosedMeshAreTurnedRound) {
+  Model m = tetrahedron();
+  const Eigen::Vector3f c(0.25f, 0.25f, 0.25f);
+  for (const auto& p : m.positions) m.normals.push_back((p - c).normalized());
+  m.normals[1] = -m.normals[1], m.normals[3] = -m.normals[3];
+  ASSERT_TRUE(finalize_model(m, "tet").ok());
+  for (size_t i = 0; i < 4; ++i) EXPECT_GT(m.normals[i].dot(m.positions[i] - c), 0) << "vertex " << i;
+  ASSERT_EQ(m.notes.size(), 1u);
+  EXPECT_THAT(m.notes[0], HasSubstr("2 of 4 vertex normals pointed against their triangles"));
 }
 
 TEST(CoreFinalize, RejectsBrokenModelsWithClearMessages) {

@@ -293,5 +293,37 @@ TEST(CorePly, LoadModelDispatchesOnTheExtension) {
   EXPECT_EQ(r->vertex_count(), 1889u);
 }
 
+TEST(CorePly, InsideOutModelsOfTheBenchmarkAreTurnedOutward) {
+  // hv_synthetic_dev's L-bracket (5, closed) and bunny (8, 144 border edges) are wound clockwise seen from
+  // outside, with their normals pointing in; the other six are outward. Loaded, all eight wind outward.
+  for (int id = 1; id <= 8; ++id) {
+    SCOPED_TRACE("obj " + std::to_string(id));
+    Result<Model> r = load_ply(data("hv_synthetic_dev/dataset/models/obj_00000" + std::to_string(id) + ".ply"), mm());
+    ASSERT_TRUE(r.ok()) << r.message();
+    double v6 = 0;
+    for (size_t f = 0; f + 2 < r->indices.size(); f += 3)
+      v6 += r->positions[r->indices[f]].cast<double>().dot(
+          r->positions[r->indices[f + 1]].cast<double>().cross(r->positions[r->indices[f + 2]].cast<double>()));
+    EXPECT_GT(v6, 0);
+    // Every normal agrees with the triangles around its vertex (which now wind outward).
+    std::vector<Eigen::Vector3d> faces(r->vertex_count(), Eigen::Vector3d::Zero());
+    for (size_t f = 0; f + 2 < r->indices.size(); f += 3) {
+      const Eigen::Vector3d a = r->positions[r->indices[f]].cast<double>();
+      const Eigen::Vector3d n = (r->positions[r->indices[f + 1]].cast<double>() - a)
+                                    .cross(r->positions[r->indices[f + 2]].cast<double>() - a);
+      for (int k = 0; k < 3; ++k) faces[r->indices[f + k]] += n;
+    }
+    size_t against = 0;
+    for (size_t i = 0; i < r->vertex_count(); ++i) against += r->normals[i].cast<double>().dot(faces[i]) < 0;
+    EXPECT_EQ(against, 0u);
+    if (id == 5 || id == 8) {
+      ASSERT_EQ(r->notes.size(), 1u);
+      EXPECT_THAT(r->notes[0], HasSubstr("inside out"));
+    } else {
+      EXPECT_TRUE(r->notes.empty()) << r->notes.front();
+    }
+  }
+}
+
 }  // namespace
 }  // namespace hvs
