@@ -21,3 +21,10 @@ target_compile_definitions(test_cli_recognize_real PRIVATE HVS_CLI="$<TARGET_FIL
 hvs_add_test(test_cli_params SOURCES app/test_cli_params.cpp LIBS GTest::gmock nlohmann_json::nlohmann_json)
 add_dependencies(test_cli_params hvs)
 target_compile_definitions(test_cli_params PRIVATE HVS_CLI="$<TARGET_FILE:hvs>")
+# The labelled benchmark's targets (issue 18), scored by the bench's evaluator.
+if(HVS_BUILD_BENCH)
+  hvs_add_test(test_hv_synthetic SOURCES app/test_hv_synthetic.cpp LIBS hvs::core)
+  add_dependencies(test_hv_synthetic hvs eval_hv_synthetic)
+  target_compile_definitions(test_hv_synthetic PRIVATE HVS_CLI="$<TARGET_FILE:hvs>"
+    HVS_EVAL="$<TARGET_FILE:eval_hv_synthetic>")
+endif()
