@@ -14,6 +14,7 @@ PACKAGES=(
   libcpp-httplib-dev
   libgrpc++-dev libgrpc-dev protobuf-compiler-grpc libprotobuf-dev protobuf-compiler grpc-proto
   python3-grpcio python3-protobuf openssl libssl-dev
+  nats-server libnats-dev
   chromium fonts-dejavu-core
 )
 

@@ -18,6 +18,16 @@ target_link_libraries(hvs_http PUBLIC hvs::core Threads::Threads PRIVATE hvs::wa
 add_library(hvs::http ALIAS hvs_http)
 
 
+# hvs_queue: the durable work queue of capture sites and workers, NATS JetStream through Debian's libnats-dev.
+# Through pkg-config: Debian 12's cnats-config.cmake names a libnats_static.a that the package does not ship, so
+# find_package(cnats) fails.
+find_package(PkgConfig REQUIRED)
+pkg_check_modules(NATS REQUIRED IMPORTED_TARGET libnats)
+add_library(hvs_queue STATIC job_queue.cpp)
+target_include_directories(hvs_queue PUBLIC ${PROJECT_SOURCE_DIR})
+target_link_libraries(hvs_queue PUBLIC hvs::core PRIVATE PkgConfig::NATS hvs::warnings)
+add_library(hvs::queue ALIAS hvs_queue)
+
 find_package(OpenSSL REQUIRED)
 # hvs_server: the transport -- service, scheduler, model store, web view, client helpers. The commands that run
 # them (`hvs serve`, `hvs client`) are app/'s.

@@ -24,3 +24,6 @@ target_compile_definitions(test_web PRIVATE HVS_CLI="$<TARGET_FILE:hvs>" HVS_BRO
 hvs_add_test(test_faults SOURCES server/test_faults.cpp LIBS GTest::gmock hvs::server)
 add_dependencies(test_faults hvs)
 target_compile_definitions(test_faults PRIVATE HVS_CLI="$<TARGET_FILE:hvs>")
+# The capture sites' work queue against real nats-server processes on loopback ports (issue 20).
+hvs_add_test(test_job_queue SOURCES server/test_job_queue.cpp LIBS GTest::gmock hvs::queue)
+set_tests_properties(${test_job_queue_TESTS} PROPERTIES RUN_SERIAL TRUE)

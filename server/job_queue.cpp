@@ -1,0 +1,213 @@
+#include "server/job_queue.hpp"
+
+#include <nats/nats.h>
+
+#include <cmath>
+#include <utility>
+
+namespace hvs::queue {
+namespace {
+
+int64_t to_ms(double s) { return static_cast<int64_t>(std::llround(s * 1e3)); }
+int64_t to_ns(double s) { return static_cast<int64_t>(std::llround(s * 1e9)); }
+
+/// "what: <library status text> (<its last error>)", ErrorCode by what failed.
+Error nats_error(const std::string& what, natsStatus s, jsErrCode jerr = static_cast<jsErrCode>(0),
+                 ErrorCode code = ErrorCode::Internal) {
+  std::string text = what + ": " + natsStatus_GetText(s);
+  natsStatus last = NATS_OK;
+  const char* detail = nats_GetLastError(&last);
+  if (detail && *detail) text += " (" + std::string(detail) + ")";
+  if (jerr) text += " [JetStream error " + std::to_string(static_cast<int>(jerr)) + "]";
+  if (s == NATS_NO_SERVER || s == NATS_CONNECTION_CLOSED || s == NATS_TIMEOUT) code = ErrorCode::Io;
+  if (s == NATS_NOT_PERMITTED) code = ErrorCode::InvalidArgument;
+  return Error{text, code};
+}
+
+}  // namespace
+
+Status JobQueueParams::validate() const {
+  auto bad = [](const std::string& m) { return Error{"queue: " + m, ErrorCode::InvalidArgument}; };
+  if (url.empty()) return bad("url is empty");
+  if (stream.empty() || stream.find_first_of(" .*>") != std::string::npos)
+    return bad("stream must be a name without spaces, '.', '*' or '>' (got \"" + stream + "\")");
+  if (subjects.empty()) return bad("subjects is empty");
+  if (durable.empty() || durable.find_first_of(" .*>") != std::string::npos)
+    return bad("durable must be a name without spaces, '.', '*' or '>' (got \"" + durable + "\")");
+  if (!(ack_wait_s >= 0.1) || !std::isfinite(ack_wait_s)) return bad("ack_wait_s must be >= 0.1");
+  if (max_deliver < 1) return bad("max_deliver must be >= 1 (got " + std::to_string(max_deliver) + ")");
+  if (!(duplicate_window_s >= 1) || !std::isfinite(duplicate_window_s)) return bad("duplicate_window_s must be >= 1");
+  if (max_bytes < (int64_t{1} << 20)) return bad("max_bytes must be >= 1 MiB");
+  if (!(timeout_s > 0) || !std::isfinite(timeout_s)) return bad("timeout_s must be > 0");
+  return {};
+}
+
+// ---- Job ------------------------------------------------------------------------------------------------------
+
+struct Job::Msg {
+  natsMsg* msg = nullptr;
+  jsOptions options;
+  ~Msg() { natsMsg_Destroy(msg); }
+};
+
+Job::Job(std::unique_ptr<Msg> msg) : msg_(std::move(msg)) {
+  natsMsg* m = msg_->msg;
+  subject_ = natsMsg_GetSubject(m) ? natsMsg_GetSubject(m) : "";
+  if (natsMsg_GetDataLength(m) > 0) data_.assign(natsMsg_GetData(m), static_cast<size_t>(natsMsg_GetDataLength(m)));
+  const char* id = nullptr;
+  if (natsMsgHeader_Get(m, "Nats-Msg-Id", &id) == NATS_OK && id) msg_id_ = id;
+  jsMsgMetaData* meta = nullptr;
+  if (natsMsg_GetMetaData(&meta, m) == NATS_OK && meta) delivered_ = meta->NumDelivered;
+  jsMsgMetaData_Destroy(meta);
+}
+Job::Job(Job&&) noexcept = default;
+Job& Job::operator=(Job&&) noexcept = default;
+Job::~Job() = default;
+
+Status Job::ack() {
+  if (!msg_) return Error{"queue: the job was answered already"};
+  jsErrCode jerr = static_cast<jsErrCode>(0);
+  const natsStatus s = natsMsg_AckSync(msg_->msg, &msg_->options, &jerr);
+  if (s != NATS_OK) return nats_error("queue: acknowledging " + subject_, s, jerr);
+  msg_.reset();
+  return {};
+}
+
+Status Job::nak() {
+  if (!msg_) return Error{"queue: the job was answered already"};
+  const natsStatus s = natsMsg_Nak(msg_->msg, &msg_->options);
+  if (s != NATS_OK) return nats_error("queue: giving back " + subject_, s);
+  msg_.reset();
+  return {};
+}
+
+// ---- JobQueue -------------------------------------------------------------------------------------------------
+
+struct JobQueue::Impl {
+  JobQueueParams params;
+  natsConnection* connection = nullptr;
+  jsCtx* js = nullptr;
+  jsOptions options;
+  natsSubscription* pull = nullptr;  // made by the first fetch: a publisher never subscribes
+  ~Impl() {
+    natsSubscription_Destroy(pull);
+    jsCtx_Destroy(js);
+    natsConnection_Destroy(connection);
+  }
+};
+
+JobQueue::JobQueue(std::unique_ptr<Impl> impl) : impl_(std::move(impl)) {}
+JobQueue::~JobQueue() = default;
+
+Result<std::unique_ptr<JobQueue>> JobQueue::open(const JobQueueParams& p) {
+  if (Status s = p.validate(); !s) return s.error();
+  auto impl = std::make_unique<Impl>();
+  impl->params = p;
+  natsOptions* opts = nullptr;
+  natsStatus s = natsOptions_Create(&opts);
+  if (s == NATS_OK) s = natsOptions_SetURL(opts, p.url.c_str());
+  if (s == NATS_OK) s = natsOptions_SetTimeout(opts, to_ms(p.timeout_s));
+  if (s == NATS_OK && !p.token.empty()) s = natsOptions_SetToken(opts, p.token.c_str());
+  if (s == NATS_OK && !p.creds_file.empty()) s = natsOptions_SetUserCredentialsFromFiles(opts, p.creds_file.c_str(), nullptr);
+  if (s == NATS_OK) s = natsOptions_SetMaxReconnect(opts, -1);  // a worker outlives a restart of the server
+  if (s == NATS_OK) s = natsConnection_Connect(&impl->connection, opts);
+  natsOptions_Destroy(opts);
+  if (s != NATS_OK) return nats_error("queue: connecting to " + p.url, s, static_cast<jsErrCode>(0), ErrorCode::Io);
+  jsOptions_Init(&impl->options);
+  impl->options.Wait = to_ms(p.timeout_s);
+  if ((s = natsConnection_JetStream(&impl->js, impl->connection, &impl->options)) != NATS_OK)
+    return nats_error("queue: JetStream on " + p.url, s);
+  // The stream: kept as it is when it exists (its settings are the operator's then), else created.
+  jsErrCode jerr = static_cast<jsErrCode>(0);
+  jsStreamInfo* si = nullptr;
+  s = js_GetStreamInfo(&si, impl->js, p.stream.c_str(), nullptr, &jerr);
+  jsStreamInfo_Destroy(si);
+  if (s == NATS_NOT_FOUND) {
+    jsStreamConfig cfg;
+    jsStreamConfig_Init(&cfg);
+    const char* subjects[] = {p.subjects.c_str()};
+    cfg.Name = p.stream.c_str();
+    cfg.Subjects = subjects;
+    cfg.SubjectsLen = 1;
+    cfg.Retention = js_WorkQueuePolicy;  // a job is deleted when acknowledged
+    cfg.Storage = js_FileStorage;        // and survives a restart of the server
+    cfg.Duplicates = to_ns(p.duplicate_window_s);
+    cfg.MaxBytes = p.max_bytes;
+    si = nullptr;
+    s = js_AddStream(&si, impl->js, &cfg, nullptr, &jerr);
+    jsStreamInfo_Destroy(si);
+  }
+  if (s != NATS_OK) return nats_error("queue: stream " + p.stream, s, jerr);
+  jsConsumerInfo* ci = nullptr;
+  s = js_GetConsumerInfo(&ci, impl->js, p.stream.c_str(), p.durable.c_str(), nullptr, &jerr);
+  jsConsumerInfo_Destroy(ci);
+  if (s == NATS_NOT_FOUND) {
+    jsConsumerConfig cc;
+    jsConsumerConfig_Init(&cc);
+    cc.Durable = p.durable.c_str();
+    cc.AckPolicy = js_AckExplicit;
+    cc.AckWait = to_ns(p.ack_wait_s);
+    cc.MaxDeliver = p.max_deliver;
+    ci = nullptr;
+    s = js_AddConsumer(&ci, impl->js, p.stream.c_str(), &cc, nullptr, &jerr);
+    jsConsumerInfo_Destroy(ci);
+  }
+  if (s != NATS_OK) return nats_error("queue: consumer " + p.durable + " of " + p.stream, s, jerr);
+  return std::unique_ptr<JobQueue>(new JobQueue(std::move(impl)));
+}
+
+Result<Published> JobQueue::publish(const std::string& subject, const std::string& data, const std::string& msg_id) {
+  if (subject.empty()) return Error{"queue: the job subject is empty", ErrorCode::InvalidArgument};
+  jsPubOptions po;
+  jsPubOptions_Init(&po);
+  po.MsgId = msg_id.empty() ? nullptr : msg_id.c_str();
+  jsPubAck* ack = nullptr;
+  jsErrCode jerr = static_cast<jsErrCode>(0);
+  const natsStatus s =
+      js_Publish(&ack, impl_->js, subject.c_str(), data.data(), static_cast<int>(data.size()), &po, &jerr);
+  if (s != NATS_OK) return nats_error("queue: publishing " + subject, s, jerr);
+  Published out{ack->Sequence, ack->Duplicate};
+  jsPubAck_Destroy(ack);
+  return out;
+}
+
+Result<std::vector<Job>> JobQueue::fetch(int max, double timeout_s) {
+  if (max < 1) return Error{"queue: fetch at least one job", ErrorCode::InvalidArgument};
+  jsErrCode jerr = static_cast<jsErrCode>(0);
+  natsStatus s = NATS_OK;
+  if (!impl_->pull) {
+    jsSubOptions so;
+    jsSubOptions_Init(&so);
+    so.Stream = impl_->params.stream.c_str();
+    so.Consumer = impl_->params.durable.c_str();  // bound to the durable consumer open() made
+    s = js_PullSubscribe(&impl_->pull, impl_->js, impl_->params.subjects.c_str(), impl_->params.durable.c_str(),
+                         &impl_->options, &so, &jerr);
+    if (s != NATS_OK) return nats_error("queue: pulling from " + impl_->params.stream, s, jerr);
+  }
+  natsMsgList list{};
+  s = natsSubscription_Fetch(&list, impl_->pull, max, to_ms(timeout_s), &jerr);
+  std::vector<Job> jobs;
+  if (s == NATS_TIMEOUT) return jobs;  // nothing waiting
+  if (s != NATS_OK) return nats_error("queue: fetching from " + impl_->params.stream, s, jerr);
+  for (int i = 0; i < list.Count; ++i) {
+    auto m = std::make_unique<Job::Msg>();
+    m->msg = list.Msgs[i];
+    m->options = impl_->options;
+    list.Msgs[i] = nullptr;  // the job owns it now
+    jobs.push_back(Job(std::move(m)));
+  }
+  natsMsgList_Destroy(&list);
+  return jobs;
+}
+
+Result<uint64_t> JobQueue::pending() {
+  jsStreamInfo* si = nullptr;
+  jsErrCode jerr = static_cast<jsErrCode>(0);
+  const natsStatus s = js_GetStreamInfo(&si, impl_->js, impl_->params.stream.c_str(), nullptr, &jerr);
+  if (s != NATS_OK) return nats_error("queue: stream " + impl_->params.stream, s, jerr);
+  const uint64_t n = si->State.Msgs;
+  jsStreamInfo_Destroy(si);
+  return n;
+}
+
+}  // namespace hvs::queue

@@ -1,0 +1,190 @@
+// server/job_queue.hpp against real nats-server processes (Debian's, JetStream on, file storage in a temporary
+// folder) on loopback ports, started and killed by the tests themselves.
+#include <gmock/gmock.h>
+#include <gtest/gtest.h>
+
+#include <arpa/inet.h>
+#include <netinet/in.h>
+#include <signal.h>
+#include <spawn.h>
+#include <sys/socket.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <chrono>
+#include <filesystem>
+#include <set>
+#include <string>
+#include <thread>
+
+#include "server/job_queue.hpp"
+
+extern char** environ;
+
+namespace hvs::queue {
+namespace {
+
+namespace fs = std::filesystem;
+using ::testing::HasSubstr;
+
+int free_port() {
+  const int fd = socket(AF_INET, SOCK_STREAM, 0);
+  sockaddr_in a{};
+  a.sin_family = AF_INET;
+  a.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+  bind(fd, reinterpret_cast<sockaddr*>(&a), sizeof a);
+  socklen_t n = sizeof a;
+  getsockname(fd, reinterpret_cast<sockaddr*>(&a), &n);
+  close(fd);
+  return ntohs(a.sin_port);
+}
+
+bool accepts(int port) {
+  const int fd = socket(AF_INET, SOCK_STREAM, 0);
+  sockaddr_in a{};
+  a.sin_family = AF_INET;
+  a.sin_port = htons(static_cast<uint16_t>(port));
+  a.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+  const bool ok = connect(fd, reinterpret_cast<sockaddr*>(&a), sizeof a) == 0;
+  close(fd);
+  return ok;
+}
+
+/// A nats-server with JetStream on a loopback port, its store in `store`.
+class NatsServer {
+ public:
+  NatsServer(int port, const fs::path& store) : port_(port), store_(store) { start(); }
+  ~NatsServer() { stop(SIGTERM); }
+  void start() {
+    const std::string bin = fs::exists("/usr/sbin/nats-server") ? "/usr/sbin/nats-server" : "nats-server";
+    const std::string port = std::to_string(port_), dir = store_.string();
+    std::vector<std::string> args = {bin, "-js", "-a", "127.0.0.1", "-p", port, "-sd", dir, "-l", dir + "/nats.log"};
+    std::vector<char*> argv;
+    for (auto& a : args) argv.push_back(a.data());
+    argv.push_back(nullptr);
+    ASSERT_EQ(posix_spawnp(&pid_, bin.c_str(), nullptr, nullptr, argv.data(), environ), 0) << "cannot start " << bin;
+    for (int i = 0; i < 100 && !accepts(port_); ++i) std::this_thread::sleep_for(std::chrono::milliseconds(50));
+    ASSERT_TRUE(accepts(port_)) << "nats-server did not listen on port " << port_;
+  }
+  void stop(int signal) {
+    if (pid_ <= 0) return;
+    kill(pid_, signal);
+    waitpid(pid_, nullptr, 0);
+    pid_ = -1;
+  }
+  std::string url() const { return "nats://127.0.0.1:" + std::to_string(port_); }
+
+ private:
+  int port_;
+  fs::path store_;
+  pid_t pid_ = -1;
+};
+
+struct JobQueueOnNats : ::testing::Test {
+  fs::path store = fs::temp_directory_path() / ("hvs_test_nats_" + std::to_string(getpid()) + "_" +
+                                                ::testing::UnitTest::GetInstance()->current_test_info()->name());
+  int port = free_port();
+  std::unique_ptr<NatsServer> server;
+  void SetUp() override {
+    fs::remove_all(store);
+    fs::create_directories(store);
+    server = std::make_unique<NatsServer>(port, store);
+  }
+  void TearDown() override {
+    server.reset();
+    fs::remove_all(store);
+  }
+  JobQueueParams params() const {
+    JobQueueParams p;
+    p.url = server->url();
+    p.ack_wait_s = 1;
+    p.timeout_s = 3;
+    return p;
+  }
+};
+
+TEST_F(JobQueueOnNats, JobsArePulledOnceAndARepublishedIdStoresNothing) {
+  auto q = JobQueue::open(params());
+  ASSERT_TRUE(q.ok()) << q.message();
+  for (const char* id : {"site-a/1/0/h1", "site-a/1/1/h2", "site-a/1/2/h3"}) {
+    auto p = (*q)->publish("hvs.jobs.site-a", std::string("frame ") + id, id);
+    ASSERT_TRUE(p.ok()) << p.message();
+    EXPECT_FALSE(p->duplicate);
+  }
+  auto again = (*q)->publish("hvs.jobs.site-a", "frame site-a/1/0/h1", "site-a/1/0/h1");  // a site run again
+  ASSERT_TRUE(again.ok()) << again.message();
+  EXPECT_TRUE(again->duplicate);
+  EXPECT_EQ((*q)->pending().value(), 3u);
+  auto jobs = (*q)->fetch(10, 2.0);
+  ASSERT_TRUE(jobs.ok()) << jobs.message();
+  ASSERT_EQ(jobs->size(), 3u);
+  std::set<std::string> ids;
+  for (Job& j : *jobs) {
+    ids.insert(j.msg_id());
+    EXPECT_EQ(j.subject(), "hvs.jobs.site-a");
+    EXPECT_EQ(j.data(), "frame " + j.msg_id());
+    EXPECT_EQ(j.delivered(), 1u);
+    EXPECT_TRUE(j.ack().ok());
+    EXPECT_FALSE(j.ack().ok());  // answered once
+  }
+  EXPECT_EQ(ids.size(), 3u);
+  EXPECT_EQ((*q)->pending().value(), 0u);  // a work queue deletes what is acknowledged
+  auto none = (*q)->fetch(1, 0.3);
+  ASSERT_TRUE(none.ok()) << none.message();
+  EXPECT_TRUE(none->empty());
+}
+
+TEST_F(JobQueueOnNats, AJobLeftUnansweredIsRedeliveredAfterAckWaitToAnotherWorker) {
+  auto site = JobQueue::open(params());
+  ASSERT_TRUE(site.ok()) << site.message();
+  ASSERT_TRUE((*site)->publish("hvs.jobs.site-a", "frame", "site-a/1/0/h").ok());
+  {
+    auto worker = JobQueue::open(params());  // a worker that takes the job and dies with it
+    ASSERT_TRUE(worker.ok()) << worker.message();
+    auto jobs = (*worker)->fetch(1, 2.0);
+    ASSERT_TRUE(jobs.ok()) << jobs.message();
+    ASSERT_EQ(jobs->size(), 1u);
+  }
+  auto other = JobQueue::open(params());
+  ASSERT_TRUE(other.ok()) << other.message();
+  auto later = (*other)->fetch(1, 4.0);  // ack_wait_s = 1
+  ASSERT_TRUE(later.ok()) << later.message();
+  ASSERT_EQ(later->size(), 1u);
+  EXPECT_EQ(later->front().msg_id(), "site-a/1/0/h");
+  EXPECT_EQ(later->front().delivered(), 2u);
+  EXPECT_TRUE(later->front().ack().ok());
+}
+
+TEST_F(JobQueueOnNats, JobsSurviveTheServerKilledAndRestartedOnItsStore) {
+  {
+    auto q = JobQueue::open(params());
+    ASSERT_TRUE(q.ok()) << q.message();
+    for (int i = 0; i < 5; ++i) ASSERT_TRUE((*q)->publish("hvs.jobs.site-a", "frame", "id" + std::to_string(i)).ok());
+  }
+  server->stop(SIGKILL);
+  server->start();
+  auto q = JobQueue::open(params());
+  ASSERT_TRUE(q.ok()) << q.message();
+  auto jobs = (*q)->fetch(10, 2.0);
+  ASSERT_TRUE(jobs.ok()) << jobs.message();
+  EXPECT_EQ(jobs->size(), 5u);
+  for (Job& j : *jobs) EXPECT_TRUE(j.ack().ok());
+}
+
+TEST(JobQueueSettings, BadSettingsAndAnUnreachableServerAreClearErrors) {
+  JobQueueParams p;
+  p.stream = "has.dot";
+  EXPECT_THAT(JobQueue::open(p).message(), HasSubstr("stream must be a name"));
+  p = {};
+  p.max_deliver = 0;
+  EXPECT_THAT(JobQueue::open(p).message(), HasSubstr("max_deliver must be >= 1"));
+  p = {};
+  p.url = "nats://127.0.0.1:" + std::to_string(free_port());  // nothing listens there
+  p.timeout_s = 0.5;
+  auto q = JobQueue::open(p);
+  ASSERT_FALSE(q.ok());
+  EXPECT_THAT(q.message(), HasSubstr("connecting to " + p.url));
+}
+
+}  // namespace
+}  // namespace hvs::queue
