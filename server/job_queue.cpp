@@ -3,6 +3,7 @@
 #include <nats/nats.h>
 
 #include <cmath>
+#include <mutex>
 #include <utility>
 
 namespace hvs::queue {
@@ -85,6 +86,8 @@ Status Job::nak() {
 
 struct JobQueue::Impl {
   JobQueueParams params;
+  std::mutex mutex;
+  std::string refused;  // the last asynchronous permissions error of the server, "" for none
   natsConnection* connection = nullptr;
   jsCtx* js = nullptr;
   jsOptions options;
@@ -95,6 +98,21 @@ struct JobQueue::Impl {
     natsConnection_Destroy(connection);
   }
 };
+
+namespace {
+
+/// The server refuses a publish or a subscription it does not permit asynchronously (-ERR 'Permissions
+/// Violation ...'): kept so that the call that waited in vain can say why.
+void on_async_error(natsConnection* nc, natsSubscription*, natsStatus err, void* closure) {
+  if (err != NATS_NOT_PERMITTED) return;
+  auto* impl = static_cast<JobQueue::Impl*>(closure);
+  const char* text = nullptr;
+  natsConnection_GetLastError(nc, &text);
+  std::lock_guard<std::mutex> lock(impl->mutex);
+  impl->refused = text && *text ? text : "not permitted";
+}
+
+}  // namespace
 
 JobQueue::JobQueue(std::unique_ptr<Impl> impl) : impl_(std::move(impl)) {}
 JobQueue::~JobQueue() = default;
@@ -107,7 +125,9 @@ Result<std::unique_ptr<JobQueue>> JobQueue::open(const JobQueueParams& p) {
   natsStatus s = natsOptions_Create(&opts);
   if (s == NATS_OK) s = natsOptions_SetURL(opts, p.url.c_str());
   if (s == NATS_OK) s = natsOptions_SetTimeout(opts, to_ms(p.timeout_s));
+  if (s == NATS_OK && !p.user.empty()) s = natsOptions_SetUserInfo(opts, p.user.c_str(), p.password.c_str());
   if (s == NATS_OK && !p.token.empty()) s = natsOptions_SetToken(opts, p.token.c_str());
+  if (s == NATS_OK) s = natsOptions_SetErrorHandler(opts, on_async_error, impl.get());
   if (s == NATS_OK && !p.creds_file.empty()) s = natsOptions_SetUserCredentialsFromFiles(opts, p.creds_file.c_str(), nullptr);
   if (s == NATS_OK) s = natsOptions_SetMaxReconnect(opts, -1);  // a worker outlives a restart of the server
   if (s == NATS_OK) s = natsConnection_Connect(&impl->connection, opts);
@@ -117,6 +137,7 @@ Result<std::unique_ptr<JobQueue>> JobQueue::open(const JobQueueParams& p) {
   impl->options.Wait = to_ms(p.timeout_s);
   if ((s = natsConnection_JetStream(&impl->js, impl->connection, &impl->options)) != NATS_OK)
     return nats_error("queue: JetStream on " + p.url, s);
+  if (p.role == Role::Site) return std::unique_ptr<JobQueue>(new JobQueue(std::move(impl)));
   // The stream: kept as it is when it exists (its settings are the operator's then), else created.
   jsErrCode jerr = static_cast<jsErrCode>(0);
   jsStreamInfo* si = nullptr;
@@ -163,9 +184,18 @@ Result<Published> JobQueue::publish(const std::string& subject, const std::strin
   po.MsgId = msg_id.empty() ? nullptr : msg_id.c_str();
   jsPubAck* ack = nullptr;
   jsErrCode jerr = static_cast<jsErrCode>(0);
+  {
+    std::lock_guard<std::mutex> lock(impl_->mutex);
+    impl_->refused.clear();
+  }
   const natsStatus s =
       js_Publish(&ack, impl_->js, subject.c_str(), data.data(), static_cast<int>(data.size()), &po, &jerr);
-  if (s != NATS_OK) return nats_error("queue: publishing " + subject, s, jerr);
+  if (s != NATS_OK) {
+    std::lock_guard<std::mutex> lock(impl_->mutex);
+    if (!impl_->refused.empty())
+      return Error{"queue: publishing " + subject + ": permission denied: " + impl_->refused, ErrorCode::InvalidArgument};
+    return nats_error("queue: publishing " + subject, s, jerr);
+  }
   Published out{ack->Sequence, ack->Duplicate};
   jsPubAck_Destroy(ack);
   return out;

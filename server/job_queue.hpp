@@ -16,7 +16,12 @@
 
 namespace hvs::queue {
 
+/// What a connection does: a worker pulls jobs (and makes the stream and its consumer when missing); a site
+/// only publishes, with permissions for its own job subject and nothing of the stream's administration.
+enum class Role { Worker, Site };
+
 struct JobQueueParams {
+  Role role = Role::Worker;
   std::string url = "nats://127.0.0.1:4222";  ///< the NATS server (or a leaf node) to connect to
   std::string stream = "HVS_JOBS";             ///< the work-queue stream (created when missing)
   std::string subjects = "hvs.jobs.>";         ///< its subjects: a site's jobs are hvs.jobs.<site>
@@ -31,6 +36,7 @@ struct JobQueueParams {
   double duplicate_window_s = 24 * 3600;
   int64_t max_bytes = int64_t{8} << 30;  ///< the stream's file storage at most [bytes]
   double timeout_s = 5;                  ///< connect and request timeout [s]
+  std::string user, password;            ///< user and password (deploy/nats/hub.conf), or empty
   std::string token;                     ///< a token (--token-file), or empty
   std::string creds_file;                ///< a NATS credentials file (--creds), or empty
 
@@ -69,22 +75,25 @@ struct Published {
 
 class JobQueue {
  public:
-  /// Connects (ErrorCode::Unavailable when the server cannot be reached) and makes sure the stream and the
-  /// durable consumer exist with these settings (created when missing; an existing stream is kept as it is).
+  /// Connects (ErrorCode::Io when the server cannot be reached); a worker makes sure the stream and the durable
+  /// consumer exist with these settings (created when missing; an existing stream is kept as it is).
   static Result<std::unique_ptr<JobQueue>> open(const JobQueueParams& params);
   ~JobQueue();
   JobQueue(const JobQueue&) = delete;
   JobQueue& operator=(const JobQueue&) = delete;
 
-  /// Publishes one job on `subject` (inside the stream's subjects) with its de-duplicating message id.
+  /// Publishes one job on `subject` (inside the stream's subjects) with its de-duplicating message id. A subject
+  /// this connection may not publish to is ErrorCode::InvalidArgument "permission denied: ..." with the server's
+  /// words (the server refuses it asynchronously; the publish waits timeout_s for the refusal or the ack).
   Result<Published> publish(const std::string& subject, const std::string& data, const std::string& msg_id);
   /// Up to `max` jobs, waiting at most timeout_s for the first; an empty list when there is none.
   Result<std::vector<Job>> fetch(int max, double timeout_s);
   /// Jobs stored in the stream (published and not yet acknowledged).
   Result<uint64_t> pending();
 
+  struct Impl;  ///< opaque: the connection, its JetStream context and its pull subscription
+
  private:
-  struct Impl;
   explicit JobQueue(std::unique_ptr<Impl> impl);
   std::unique_ptr<Impl> impl_;
 };

@@ -12,6 +12,8 @@
 #include <unistd.h>
 
 #include <chrono>
+#include <cstdio>
+#include <cstdlib>
 #include <filesystem>
 #include <set>
 #include <string>
@@ -53,12 +55,18 @@ bool accepts(int port) {
 /// A nats-server with JetStream on a loopback port, its store in `store`.
 class NatsServer {
  public:
-  NatsServer(int port, const fs::path& store) : port_(port), store_(store) { start(); }
+  /// `config`: a configuration file (-c), or "" for none; its $VARIABLES come from the environment.
+  NatsServer(int port, const fs::path& store, const std::string& config = "")
+      : port_(port), store_(store), config_(config) {
+    start();
+  }
   ~NatsServer() { stop(SIGTERM); }
   void start() {
     const std::string bin = fs::exists("/usr/sbin/nats-server") ? "/usr/sbin/nats-server" : "nats-server";
     const std::string port = std::to_string(port_), dir = store_.string();
-    std::vector<std::string> args = {bin, "-js", "-a", "127.0.0.1", "-p", port, "-sd", dir, "-l", dir + "/nats.log"};
+    std::vector<std::string> args = {bin, "-js", "-a", "127.0.0.1", "-p", port, "-l", dir + "/nats.log"};
+    if (config_.empty()) args.insert(args.end(), {"-sd", dir});
+    else args.insert(args.end(), {"-c", config_});  // its store_dir: $HVS_NATS_STORE
     std::vector<char*> argv;
     for (auto& a : args) argv.push_back(a.data());
     argv.push_back(nullptr);
@@ -77,6 +85,7 @@ class NatsServer {
  private:
   int port_;
   fs::path store_;
+  std::string config_;
   pid_t pid_ = -1;
 };
 
@@ -169,6 +178,55 @@ TEST_F(JobQueueOnNats, JobsSurviveTheServerKilledAndRestartedOnItsStore) {
   ASSERT_TRUE(jobs.ok()) << jobs.message();
   EXPECT_EQ(jobs->size(), 5u);
   for (Job& j : *jobs) EXPECT_TRUE(j.ack().ok());
+}
+
+TEST(JobQueuePermissions, ASiteMayPublishItsOwnJobsOnlyWithTheShippedAccounts) {
+  // deploy/nats/hub.conf as shipped, its secrets and store from the environment.
+  const fs::path store = fs::temp_directory_path() / ("hvs_test_nats_accounts_" + std::to_string(getpid()));
+  fs::remove_all(store);
+  fs::create_directories(store);
+  setenv("HVS_NATS_STORE", store.c_str(), 1);
+  setenv("HVS_WORKER_PASSWORD", "worker-secret", 1);
+  setenv("HVS_SITE_A_PASSWORD", "a-secret", 1);
+  setenv("HVS_SITE_B_PASSWORD", "b-secret", 1);
+  {
+    NatsServer server(free_port(), store, std::string(HVS_SOURCE_DIR) + "/deploy/nats/hub.conf");
+    JobQueueParams p;
+    p.url = server.url();
+    p.timeout_s = 1;
+    p.user = "worker", p.password = "worker-secret";
+    auto worker = JobQueue::open(p);  // creates the stream and the consumer
+    ASSERT_TRUE(worker.ok()) << worker.message();
+    p.role = Role::Site;
+    p.user = "site-a", p.password = "a-secret";
+    auto site_a = JobQueue::open(p);
+    ASSERT_TRUE(site_a.ok()) << site_a.message();
+    auto own = (*site_a)->publish("hvs.jobs.site-a", "frame", "site-a/1/0/h");
+    ASSERT_TRUE(own.ok()) << own.message();
+    auto theirs = (*site_a)->publish("hvs.jobs.site-b", "frame", "site-b/1/0/h");
+    ASSERT_FALSE(theirs.ok());
+    std::printf("site A publishing to B: %s\n", theirs.message().c_str());
+    EXPECT_EQ(theirs.error().code, ErrorCode::InvalidArgument);
+    EXPECT_THAT(theirs.message(), HasSubstr("permission denied"));
+    EXPECT_THAT(theirs.message(), HasSubstr("hvs.jobs.site-b"));
+    EXPECT_EQ((*worker)->pending().value(), 1u);  // nothing of B's was stored
+    auto jobs = (*worker)->fetch(5, 2.0);
+    ASSERT_TRUE(jobs.ok()) << jobs.message();
+    ASSERT_EQ(jobs->size(), 1u);
+    EXPECT_EQ(jobs->front().subject(), "hvs.jobs.site-a");
+    EXPECT_TRUE(jobs->front().ack().ok());
+    // A site cannot administer the stream: opened as a worker, site A gets the server's refusal.
+    p.role = Role::Worker;
+    p.durable = "site-a-consumer";
+    EXPECT_FALSE(JobQueue::open(p).ok());
+    // A wrong password: no connection.
+    p.role = Role::Site;
+    p.password = "wrong";
+    auto refused = JobQueue::open(p);
+    ASSERT_FALSE(refused.ok());
+    EXPECT_THAT(refused.message(), HasSubstr("connecting to " + p.url));
+  }
+  fs::remove_all(store);
 }
 
 TEST(JobQueueSettings, BadSettingsAndAnUnreachableServerAreClearErrors) {
