@@ -130,6 +130,7 @@ Result<SceneProblem> make_scene_problem(SceneCells cells, const std::vector<Hypo
   pb.floating_cost.assign(n, 0.0);
   pb.supporters.assign(n, {});
   pb.collides.assign(n, {});
+  pb.touching.assign(n, {});
   std::vector<const RenderModel*> m(n);
   for (size_t i = 0; i < n; ++i) {
     m[i] = models.find(hyps[i].model_id);
@@ -173,7 +174,13 @@ Result<SceneProblem> make_scene_problem(SceneCells cells, const std::vector<Hypo
             std::min(params.max_interpenetration_m,
                      params.thin_part_fraction * std::min(m[i]->solid->thickness(), m[j]->solid->thickness()));
         c.depth_m = interpenetration(*m[i]->solid, hyps[i].T_cam_model, *m[j]->solid, hyps[j].T_cam_model, tolerance);
-        if (!(c.depth_m > tolerance)) continue;
+        if (!(c.depth_m > tolerance)) {
+          if (hyps[i].model_id != hyps[j].model_id) {  // SceneProblem::touching: two objects, not one twice
+            pb.touching[i].push_back(static_cast<int>(j));
+            pb.touching[j].push_back(static_cast<int>(i));
+          }
+          continue;
+        }
       } else {
         // Quick reject on bounding spheres before the 15-axis test.
         if ((shrunk[i].center - shrunk[j].center).norm() > shrunk[i].half.norm() + shrunk[j].half.norm()) continue;
@@ -271,7 +278,7 @@ SceneTerms compose_reference(const ObservedFrame& obs, const std::vector<TileRen
       observed_point(obs.camera, u, v, d_obs, p);
       bool have = false, near = false;
       CellBuilder::PixelEntry best{}, e{};
-      int inliers = 0;
+      std::vector<int> inliers;  // members that are depth inliers here
       for (int h : members) {
         if (!pixel_entry(obs, tiles[h], boxes[h], h, pb.cells.photometric[h], min_sat8, evidence, pb.params.compose, u,
                          v, d_obs, p, e))
@@ -280,14 +287,14 @@ SceneTerms compose_reference(const ObservedFrame& obs, const std::vector<TileRen
           near = true;
           continue;
         }
-        inliers += e.state == PixelState::Inlier;
+        if (e.state == PixelState::Inlier) inliers.push_back(h);
         if (!have || e.depth < best.depth || (e.depth == best.depth && e.hyp < best.hyp)) best = e, have = true;
       }
       if (!have) {
         t.clutter += near;
         continue;
       }
-      t.duplicity += inliers - (best.state == PixelState::Inlier ? 1 : 0);
+      for (int h : inliers) t.duplicity += h != best.hyp && !detail::touch(pb, best.hyp, h);
       if (best.state == PixelState::Conflict) t.conflict += 1;
       if (best.state == PixelState::Inlier)
         t.explained += pb.cells.photometric[best.hyp] ? best.hue / 128.0 + best.gray / 255.0 : 1.0;

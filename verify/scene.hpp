@@ -13,8 +13,16 @@
 //   L(X) = #{i : no member covers i, D_obs(i) > 0, P(i) within clutter_margin_m of a member's box and not on
 //          the support plane}
 //                                         clutter: observed points near X's objects that X leaves unexplained
-//   D(X) = sum_i #{members other than w(i) that are depth inliers at i}
-//                                         duplicity: pixels explained twice (near-identical hypotheses)
+//   D(X) = sum_i #{members other than w(i) that are depth inliers at i and do not touch w(i)}
+//                                         duplicity: pixels explained twice (near-identical hypotheses). Two
+//                                         members of different models touch when the solid test found them
+//                                         within the interpenetration tolerance: two objects, physically
+//                                         consistent, and the pixels both explain lie along their contact, where
+//                                         pose noise lets each surface reach into the other (the YCB-V sugar box
+//                                         and potted-meat can share 1.6 kpx of annotation overlap); those are not
+//                                         counted twice. Two of the same model always are: a copy of a thin part
+//                                         tilted through the original stays within the thin-part tolerance (a
+//                                         disc 15 degrees through its own copy), and only D(X) sees it.
 //   F(X) = sum over floating members h (lowest point above the support plane by more than max_float_m) not
 //          supported by another member of X of h's rendered pixels        (only with a support plane)
 //   P(X) = prod over pairs C(h_i, h_j)  (verify/collision.hpp: 0 when the boxes intersect, each shrunk about its
@@ -109,6 +117,10 @@ struct SceneProblem {
   std::vector<std::string> excluded_reason;     ///< why a hypothesis is not a candidate ("" for candidates)
   std::vector<Collision> collisions;            ///< between candidates
   std::vector<std::vector<int>> collides;       ///< adjacency of `collisions`
+  /// Pairs of candidates of different models whose solids the collision test compared and found within the
+  /// tolerance (the Solid test only): two objects that may touch; no duplicity between them. Adjacency lists,
+  /// ascending.
+  std::vector<std::vector<int>> touching;
   std::optional<Plane> support;          ///< the plane used (given or estimated)
   std::vector<uint8_t> floating;                ///< candidate floats above the plane
   std::vector<std::vector<int>> supporters;     ///< candidates that may carry a floating one

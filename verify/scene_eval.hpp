@@ -1,9 +1,18 @@
 #pragma once
 // Internal to verify/: the per-cell terms of the scene objective (verify/scene.hpp), shared by the full
 // evaluation and the incremental one of the search.
+#include <algorithm>
+
 #include "verify/scene.hpp"
 
 namespace hvs::detail {
+
+/// a and b touch (SceneProblem::touching): no duplicity between them.
+inline bool touch(const SceneProblem& pb, int a, int b) {
+  if (static_cast<size_t>(a) >= pb.touching.size()) return false;
+  const std::vector<int>& t = pb.touching[static_cast<size_t>(a)];
+  return std::binary_search(t.begin(), t.end(), b);
+}
 
 /// Adds cell c's terms (grid pixels) for subset `in`.
 inline void add_cell_terms(const SceneProblem& pb, const Cell& c, const std::vector<uint8_t>& in, SceneTerms& t) {
@@ -18,7 +27,7 @@ inline void add_cell_terms(const SceneProblem& pb, const Cell& c, const std::vec
       continue;
     }
     if (!winner) winner = &e[k];
-    else dup += e[k].state == PixelState::Inlier;
+    else dup += e[k].state == PixelState::Inlier && !touch(pb, winner->hyp, e[k].hyp);
   }
   if (!winner) {
     if (near) t.clutter += c.pixels;

@@ -330,6 +330,39 @@ TEST_F(YcbvScene, GroundTruthMixedWithDecoysComesOutAsTheBestScene) {
   EXPECT_EQ(evaluate_scene(s->problem, s->search.in).floating, 0);
 }
 
+TEST_F(YcbvScene, TouchingGroundTruthObjectsAreNotChargedForTheirAnnotationOverlap) {
+  // The four ground-truth poses alone. The sugar box reaches 5 mm into the potted-meat can and 6 mm into the
+  // pitcher (annotation noise, within the solid test's tolerance): the pixels along those contacts are depth
+  // inliers of both. As touching objects they are not explained twice; with the shrunk-box rule, which
+  // measures no contact, every such pixel is duplicity.
+  std::vector<Hypothesis> gt;
+  for (const BopGtEntry& g : scene_->gt) gt.push_back({g.obj_id, g.T_cam_model, 1.0});
+  const VerifyParams params;
+  auto backend = make_cpu_backend(scene_->lib, RenderParams{}, params.evidence);
+  SceneParams boxes;
+  boxes.collision_test = CollisionTest::ShrunkBox;
+  auto with_boxes = verify_scene(*backend, scene_->lib, scene_->frame, gt, params, boxes, {});
+  auto with_solids = verify_scene(*backend, scene_->lib, scene_->frame, gt, params, {}, {});
+  ASSERT_TRUE(with_boxes.ok()) << with_boxes.message();
+  ASSERT_TRUE(with_solids.ok()) << with_solids.message();
+  const std::vector<uint8_t> all(gt.size(), 1);
+  const SceneTerms b = evaluate_scene(with_boxes->problem, all), t = evaluate_scene(with_solids->problem, all);
+  std::printf("  duplicity: shrunk boxes %.0f px, solids %.0f px; touching pairs %zu\n", b.duplicity, t.duplicity,
+              with_solids->problem.touching[3].size());
+  EXPECT_GT(b.duplicity, 500);  // the contacts' pixels, counted twice by the rule that cannot see contact
+  EXPECT_LT(t.duplicity, 0.1 * b.duplicity);
+  EXPECT_EQ(t.explained, b.explained);
+  // The pixel-by-pixel reference agrees with the cells.
+  auto obs = prepare_observed(scene_->frame, 1, params.evidence.holes);
+  ASSERT_TRUE(obs.ok());
+  CpuRenderer renderer(scene_->lib);
+  auto tiles = renderer.render_tiles(obs->camera, gt);
+  ASSERT_TRUE(tiles.ok()) << tiles.message();
+  EXPECT_EQ(compose_reference(*obs, *tiles, gt, scene_->lib, params.evidence, with_solids->problem, all).duplicity,
+            t.duplicity);
+  EXPECT_THAT(members(*with_solids), ::testing::ElementsAre(0, 1, 2, 3));
+}
+
 TEST_F(YcbvScene, GreedyAndGeneticSearchesReachTheExactOptimumAndAreDeterministic) {
   const auto hyps = hypotheses();
   VerifyParams params;
