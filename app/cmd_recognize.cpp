@@ -183,9 +183,7 @@ int run_recognize(const RecognizeCommandArgs& args) {
   }
   LoadedModels loaded = load_dataset_models(*dataset, ids);
   for (const auto& [id, why] : loaded.failed) problem({dataset->model_path(id), 0, -1, -1, why});
-  for (const auto& [id, m] : loaded.models)
-    for (const std::string& note : m.notes)
-      std::fprintf(stderr, "hvs recognize: warning: %s: %s\n", m.source_path.c_str(), note.c_str());
+  for (const std::string& note : model_notes(loaded)) std::fprintf(stderr, "hvs recognize: warning: %s\n", note.c_str());
   auto prepared = prepare_recognition_models(std::move(loaded.models), settings.recognize);
   if (!prepared) return problem({"", 0, -1, -1, prepared.message()}), finish(0);
   RecognitionModels& rm = **prepared;

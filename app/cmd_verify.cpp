@@ -105,8 +105,7 @@ int run_verify(const VerifyCommandArgs& args) {
   // Models once; those without correlation sites get automatic ones before they become renderable.
   const auto t_models = Clock::now();
   LoadedModels loaded = load_dataset_models(*dataset, obj_ids);
-  for (const auto& [id, m] : loaded.models)
-    for (const std::string& note : m.notes) std::fprintf(stderr, "hvs verify: warning: %s: %s\n", m.source_path.c_str(), note.c_str());
+  for (const std::string& note : model_notes(loaded)) std::fprintf(stderr, "hvs verify: warning: %s\n", note.c_str());
   std::vector<Model> models;
   for (auto& [id, m] : loaded.models) models.push_back(std::move(m));
   if (auto n = prepare_models_for_verification(models); !n) return problem({"", 0, -1, -1, n.message()}), finish(0);

@@ -28,6 +28,13 @@ LoadedModels load_dataset_models(const BopDataset& dataset, const std::set<int>&
   return out;
 }
 
+std::vector<std::string> model_notes(const LoadedModels& loaded) {
+  std::vector<std::string> out;
+  for (const auto& [id, m] : loaded.models)
+    for (const std::string& note : m.notes) out.push_back(m.source_path + ": " + note);
+  return out;
+}
+
 std::set<int> dataset_model_ids(const BopDataset& dataset) {
   return model_ids_in((fs::path(dataset.root) / "models").string());
 }

@@ -19,6 +19,9 @@ struct LoadedModels {
 /// Loads each obj_id once; failures are recorded, not fatal.
 LoadedModels load_dataset_models(const BopDataset& dataset, const std::set<int>& obj_ids);
 
+/// What loading repaired in the models (Model::notes), one "FILE: note" line each, for the commands' warnings.
+std::vector<std::string> model_notes(const LoadedModels& loaded);
+
 /// The obj_ids of every model file ROOT/models/obj_XXXXXX.{ply,glb,gltf}, ascending (empty when there is no
 /// models/ folder).
 std::set<int> dataset_model_ids(const BopDataset& dataset);

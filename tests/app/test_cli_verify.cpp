@@ -23,6 +23,7 @@
 namespace fs = std::filesystem;
 using namespace hvs;
 using ::testing::HasSubstr;
+using ::testing::Not;
 using nlohmann::json;
 
 namespace {
@@ -225,6 +226,20 @@ TEST(CliVerify, SceneAndImageFilters) {
   auto results = hvs::read_bop_results((dir / "r.csv").string());
   ASSERT_TRUE(results.ok());
   EXPECT_TRUE(results->rows.empty());
+  fs::remove_all(dir);
+}
+
+TEST(CliVerify, ModelsRepairedAtLoadAreNamedInAWarning) {
+  // hv_synthetic_dev's L-bracket (5) and bunny (8) are inside out (core/model.hpp orient_mesh_outward); the
+  // other models are not mentioned. Scene 1 has hypotheses of all three.
+  const std::string data = std::string(HVS_SHARED_DATA) + "/hv_synthetic_dev";
+  const fs::path dir = temp_dir("repaired");
+  const CliRun r = run("verify --dataset " + data + "/dataset --hypotheses " + data + "/hypotheses.csv --scene 1 " +
+                       "--backend cpu --no-progress --out " + (dir / "r.csv").string());
+  EXPECT_EQ(r.code, 0) << r.output;
+  EXPECT_THAT(r.output, HasSubstr("hvs verify: warning: " + data + "/dataset/models/obj_000005.ply: the mesh was inside out"));
+  EXPECT_THAT(r.output, HasSubstr("obj_000008.ply: the mesh was inside out"));
+  EXPECT_THAT(r.output, Not(HasSubstr("obj_000001.ply:")));
   fs::remove_all(dir);
 }
 
