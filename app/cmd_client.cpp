@@ -15,6 +15,7 @@
 #include "core/bop.hpp"
 #include "core/loader_util.hpp"
 #include "server/client.hpp"
+#include "app/dataset_requests.hpp"
 #include "app/commands.hpp"
 #include "server/convert.hpp"
 #include "server/model_store.hpp"
@@ -32,6 +33,19 @@ Result<std::string> read_file(const std::string& path, const char* what) {
   auto bytes = detail::read_file_bytes(path);
   if (!bytes) return Error{std::string(what) + " " + bytes.message()};
   return bytes;
+}
+
+RequestOptions request_options(const ClientCommandArgs& a) {
+  RequestOptions o;
+  o.search = a.search, o.support = a.support, o.clutter_weight = a.clutter_weight, o.pixel_stride = a.pixel_stride;
+  o.depth_png = a.depth_png;
+  o.before = a.before;
+  o.world_class_id = a.world_class_id;
+  if (!a.models.empty()) {
+    std::stringstream in(a.models);
+    for (std::string item; std::getline(in, item, ',');) o.class_ids.push_back(item);
+  }
+  return o;
 }
 
 Result<ChannelOptions> channel_options(const ClientCommandArgs& a) {
@@ -63,12 +77,6 @@ std::string status_text(const grpc::Status& s) {
   return std::string(c >= 0 && c <= 16 ? names[c] : "UNKNOWN") + ": " + s.error_message();
 }
 
-/// The images of a hypotheses file, as `hvs verify` groups them.
-struct ImageJob {
-  int scene_id = 0, im_id = 0;
-  std::vector<BopResultRow> rows;
-};
-
 /// The obj_ids the server has (ListModels), so rows of other models are skipped as `hvs verify` skips them.
 Result<std::set<int>> server_models(v1::HypothesisVerifier::Stub& stub, const ChannelOptions& co) {
   grpc::ClientContext ctx;
@@ -80,30 +88,6 @@ Result<std::set<int>> server_models(v1::HypothesisVerifier::Stub& stub, const Ch
   for (const v1::ModelInfo& m : res.models())
     if (auto id = model_id_of(m.class_id(), "class_id")) ids.insert(*id);
   return ids;
-}
-
-Result<std::vector<ImageJob>> image_jobs(const ClientCommandArgs& a, int& bad_rows, const std::set<int>& known) {
-  auto csv = read_bop_results(a.hypotheses);
-  if (!csv) return csv.error();
-  for (const CsvRowError& e : csv->errors) std::fprintf(stderr, "hvs client: skipped %s\n", e.message.c_str());
-  bad_rows = static_cast<int>(csv->errors.size());
-  std::map<std::pair<int, int>, ImageJob> images;
-  for (const BopResultRow& r : csv->rows) {
-    if ((a.scene >= 0 && r.scene_id != a.scene) || (a.im_id >= 0 && r.im_id != a.im_id)) continue;
-    if (!known.count(r.hypothesis.model_id)) {
-      std::fprintf(stderr, "hvs client: %s line %d: unknown obj_id %d: the server has no such model; skipped\n",
-                   a.hypotheses.c_str(), r.line, r.hypothesis.model_id);
-      ++bad_rows;
-      continue;
-    }
-    ImageJob& j = images[{r.scene_id, r.im_id}];
-    j.scene_id = r.scene_id, j.im_id = r.im_id;
-    j.rows.push_back(r);
-  }
-  std::vector<ImageJob> out;
-  for (auto& [k, j] : images) out.push_back(std::move(j));
-  if (out.empty()) return Error{a.hypotheses + ": no usable hypotheses for the images asked for"};
-  return out;
 }
 
 /// What verify, stream and score start from: the dataset, a stub, and the images of the hypotheses file whose
@@ -123,43 +107,10 @@ Result<Session> open_session(const ClientCommandArgs& a, const ChannelOptions& c
   s.stub = v1::HypothesisVerifier::NewStub(make_channel(co));
   auto known = server_models(*s.stub, co);
   if (!known) return known.error();
-  auto jobs = image_jobs(a, s.bad_rows, *known);
+  auto jobs = image_jobs(a.hypotheses, a.scene, a.im_id, &*known, "hvs client", s.bad_rows);
   if (!jobs) return jobs.error();
   s.jobs = std::move(*jobs);
   return s;
-}
-
-Result<v1::VerifyRequest> request_for(const BopDataset& ds, const ImageJob& j, const ClientCommandArgs& a,
-                                      const std::string& frame_id) {
-  auto frame = load_bop_frame(ds, j.scene_id, j.im_id);
-  if (!frame) return frame.error();
-  v1::VerifyRequest req;
-  req.set_request_id(frame_id);
-  FrameEncoding enc;
-  enc.depth_png = a.depth_png;
-  if (Status s = to_proto(*frame, frame_id, enc, req.mutable_frame()); !s) return s.error();
-  for (const BopResultRow& r : j.rows) to_proto(r.hypothesis, "line_" + std::to_string(r.line), req.add_detections());
-  v1::VerifyOptions* o = req.mutable_options();
-  o->set_search(a.search);
-  o->set_pixel_stride(a.pixel_stride);
-  o->set_clutter_weight(a.clutter_weight);
-  o->set_support(a.support);
-  return req;
-}
-
-
-/// Accepted verifications as BOP rows (what `hvs verify --out` writes).
-void accepted_rows(const v1::VerifyResponse& res, const ImageJob& j, double time_s, std::vector<BopResultRow>& out) {
-  for (const v1::Verification& v : res.verifications()) {
-    if (!v.accepted()) continue;
-    auto h = hypothesis_of(v);
-    if (!h) continue;
-    BopResultRow row;
-    row.scene_id = j.scene_id, row.im_id = j.im_id, row.time = time_s;
-    row.hypothesis = *h;
-    row.hypothesis.prior_score = v.result_score();
-    out.push_back(row);
-  }
 }
 
 int run_verify_remote(const ClientCommandArgs& a, const ChannelOptions& co) {
@@ -170,9 +121,9 @@ int run_verify_remote(const ClientCommandArgs& a, const ChannelOptions& co) {
   std::string report = "[";
   int failures = bad_rows, verified = 0;
   for (const ImageJob& j : jobs) {
-    char id[64];
-    std::snprintf(id, sizeof id, "%06d_%06d", j.scene_id, j.im_id);
-    auto req = request_for(ds, j, a, id);
+    const std::string fid = image_frame_id(j.scene_id, j.im_id);
+    const char* id = fid.c_str();
+    auto req = verify_request_for(ds, j, request_options(a));
     if (!req) {
       std::fprintf(stderr, "hvs client: scene %d image %d skipped: %s\n", j.scene_id, j.im_id, req.message().c_str());
       ++failures;
@@ -196,17 +147,13 @@ int run_verify_remote(const ClientCommandArgs& a, const ChannelOptions& co) {
       continue;
     }
     ++verified;
-    accepted_rows(res, j, dt, rows);
+    accepted_rows(res, j.scene_id, j.im_id, dt, rows);
     int acc = 0;
     for (const auto& v : res.verifications()) acc += v.accepted();
     std::printf("scene %d image %d: %d hypotheses, %d accepted, %.3f s (server %.3f s, device %s)\n", j.scene_id,
                 j.im_id, res.verifications_size(), acc, dt, res.timing().total_s(), res.device().c_str());
     if (!a.report.empty()) {
-      std::string js;
-      google::protobuf::util::JsonPrintOptions jo;
-      jo.preserve_proto_field_names = true;
-      (void)google::protobuf::util::MessageToJsonString(res, &js, jo);
-      report += (report.size() > 1 ? ",\n" : "\n") + js;
+      report += (report.size() > 1 ? ",\n" : "\n") + to_json(res);
     }
   }
   std::fflush(stdout);
@@ -233,10 +180,11 @@ int run_stream(const ClientCommandArgs& a, const ChannelOptions& co) {
   std::vector<v1::VerifyRequest> frames;
   for (int rep = 0; rep < std::max(1, a.repeat); ++rep)
     for (const ImageJob& j : jobs) {
-      char id[64];
-      std::snprintf(id, sizeof id, "%06d_%06d_%d", j.scene_id, j.im_id, rep);
-      auto req = request_for(ds, j, a, id);
+      const std::string id = image_frame_id(j.scene_id, j.im_id) + "_" + std::to_string(rep);
+      auto req = verify_request_for(ds, j, request_options(a));
       if (!req) return std::fprintf(stderr, "hvs client: %s\n", req.message().c_str()), 2;
+      req->set_request_id(id);
+      req->mutable_frame()->mutable_header()->set_frame_id(id);
       frames.push_back(std::move(*req));
     }
   grpc::ClientContext ctx;
@@ -318,24 +266,6 @@ int run_score(const ClientCommandArgs& a, const ChannelOptions& co) {
   return failures ? 1 : 0;
 }
 
-/// The recognised objects of a response as BOP rows (what `hvs recognize --out` writes).
-void recognized_rows(const v1::RecognizeResponse& res, int scene_id, int im_id, double time_s,
-                     std::vector<BopResultRow>& out) {
-  for (const v1::Detection3D& d : res.detections()) {
-    if (d.results_size() == 0) continue;
-    const v1::ObjectHypothesisWithPose& h = d.results(0);
-    auto id = model_id_of(h.hypothesis().class_id(), "class_id");
-    auto pose = pose_of(h.transform(), "transform");
-    if (!id || !pose) continue;
-    BopResultRow row;
-    row.scene_id = scene_id, row.im_id = im_id, row.time = time_s;
-    row.hypothesis.model_id = *id;
-    row.hypothesis.T_cam_model = *pose;
-    row.hypothesis.prior_score = h.hypothesis().score();
-    out.push_back(row);
-  }
-}
-
 /// `hvs client recognize`: every image of a dataset (or --scene / --im-id) with its before frame (--before, else
 /// the scene's depth_before/) or the known world (--world-class-id, drawn at the camera pose of
 /// scene_camera.json) as one Recognize call each; writes the CSV `hvs recognize` writes.
@@ -355,56 +285,20 @@ int run_recognize_remote(const ClientCommandArgs& a, const ChannelOptions& co) {
                         "choose one with --scene and --im-id\n",
                         a.before.c_str(), images->cameras.size()),
            2;
-  std::vector<std::string> class_ids;
-  if (!a.models.empty()) {
-    std::stringstream in(a.models);
-    for (std::string item; std::getline(in, item, ',');) class_ids.push_back(item);
-  }
   auto stub = v1::HypothesisVerifier::NewStub(make_channel(co));
   std::vector<BopResultRow> rows;
   std::string report = "[";
-  FrameEncoding enc;
-  enc.depth_png = a.depth_png;
+  const RequestOptions ro = request_options(a);
   for (const auto& [key, cam] : images->cameras) {
     const auto [scene_id, im_id] = key;
-    auto skip = [&, scene_id = scene_id, im_id = im_id](const std::string& why) {
-      std::fprintf(stderr, "hvs client: scene %d image %d skipped: %s\n", scene_id, im_id, why.c_str());
+    const std::string fid = image_frame_id(scene_id, im_id);
+    const char* id = fid.c_str();
+    auto req = recognize_request_for(*ds, scene_id, im_id, cam, ro);
+    if (!req) {
+      std::fprintf(stderr, "hvs client: scene %d image %d skipped: %s\n", scene_id, im_id, req.message().c_str());
       ++failures;
-    };
-    char id[64];
-    std::snprintf(id, sizeof id, "%06d_%06d", scene_id, im_id);
-    auto frame = load_bop_frame(*ds, scene_id, im_id);
-    if (!frame) {
-      skip(frame.message());
       continue;
     }
-    v1::RecognizeRequest req;
-    req.set_request_id(id);
-    if (Status s = to_proto(*frame, id, enc, req.mutable_frame()); !s) {
-      skip(s.message());
-      continue;
-    }
-    const std::string before_path = pipeline::before_frame_path(*ds, scene_id, im_id, a.before);
-    if (!before_path.empty()) {
-      auto depth = read_depth_png(before_path, cam.depth_scale);
-      if (!depth) {
-        skip(before_path + ": " + depth.message());
-        continue;
-      }
-      Frame before;
-      before.camera = frame->camera;
-      before.depth = std::move(*depth);
-      FrameEncoding benc = enc;
-      if (Status s = to_proto(before, std::string(id) + "_before", benc, req.mutable_before()); !s) {
-        skip(before_path + ": " + s.message());
-        continue;
-      }
-    }
-    if (!a.world_class_id.empty()) {
-      req.set_world_class_id(a.world_class_id);
-      if (cam.T_cam_world) to_proto(*cam.T_cam_world, req.mutable_world_to_camera());
-    }
-    for (const std::string& c : class_ids) req.mutable_options()->add_class_ids(c);
     const auto t0 = Clock::now();
     v1::RecognizeResponse res;
     grpc::Status st;
@@ -412,7 +306,7 @@ int run_recognize_remote(const ClientCommandArgs& a, const ChannelOptions& co) {
       grpc::ClientContext ctx;
       prepare_context(ctx, co, a.deadline_s, id);
       res.Clear();
-      st = stub->Recognize(&ctx, req, &res);
+      st = stub->Recognize(&ctx, *req, &res);
       if (st.error_code() != grpc::UNAVAILABLE) break;
       std::this_thread::sleep_for(std::chrono::milliseconds(100 << attempt));
     }
@@ -431,11 +325,7 @@ int run_recognize_remote(const ClientCommandArgs& a, const ChannelOptions& co) {
     if (!a.report.empty()) {
       v1::RecognizeResponse shown = res;
       shown.clear_scene_glb();
-      std::string js;
-      google::protobuf::util::JsonPrintOptions jo;
-      jo.preserve_proto_field_names = true;
-      (void)google::protobuf::util::MessageToJsonString(shown, &js, jo);
-      report += (report.size() > 1 ? ",\n" : "\n") + js;
+      report += (report.size() > 1 ? ",\n" : "\n") + to_json(shown);
     }
   }
   std::fflush(stdout);

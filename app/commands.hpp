@@ -118,6 +118,45 @@ struct ClientCommandArgs {
   bool progress = true;
 };
 
+/// How `hvs worker` and `hvs site` reach the NATS server (deploy/nats/README.md).
+struct QueueCommandArgs {
+  std::string nats = "nats://127.0.0.1:4222";  ///< server URL (a hub, or a site's leaf node)
+  std::string creds;                       ///< NATS credentials file; empty = none
+  std::string token_file;                  ///< file whose first line is the token; empty = none
+  std::string user, password_file;         ///< user and a file whose first line is the password
+  std::string tls_ca;                      ///< PEM CA: connect with TLS, trusting it
+};
+
+struct WorkerCommandArgs {
+  QueueCommandArgs queue;
+  std::string models;                      ///< folder of obj_XXXXXX.{ply,glb,gltf} (as `hvs serve --models`)
+  std::string params;                      ///< --params: the settings (as `hvs serve --params`)
+  pipeline::Backend backend = pipeline::Backend::Gpu;
+  std::string device;
+  int concurrency = 1;                     ///< jobs in flight at once
+  std::string metrics;                     ///< host:port of /metrics; empty = none
+  std::string metrics_port_file;           ///< write the bound metrics port here
+  std::string name;                        ///< this worker in results; empty = host:pid
+  double ack_wait_s = 60;                  ///< JobQueueParams::ack_wait_s when the consumer is made
+  int max_deliver = 5;                     ///< JobQueueParams::max_deliver when the consumer is made
+  int max_hypotheses = 1024;               ///< RequestLimits::max_hypotheses
+  long long max_pixels = 2048LL * 1536;    ///< RequestLimits::max_pixels
+};
+
+struct SiteCommandArgs {
+  QueueCommandArgs queue;
+  std::string site;                        ///< its name: jobs on hvs.jobs.<site>, results on hvs.results.<site>
+  std::string dataset, hypotheses;         ///< BOP root; hypotheses CSV (verify), or empty (recognize)
+  std::string out, report;                 ///< results CSV (as `hvs verify` / `hvs recognize`), report JSON
+  std::string journal;                     ///< results collected so far; empty = <out>.journal
+  int scene = -1, im_id = -1;
+  std::string search = "exhaustive";       ///< verify: the scene search
+  std::string models;                      ///< recognize: only these class ids, comma-separated
+  bool depth_png = false;
+  double timeout_s = 300;                  ///< give up waiting after this long without a new result [s] (exit 3)
+  bool progress = true;
+};
+
 int run_render(const RenderCommandArgs& args);
 int run_verify(const VerifyCommandArgs& args);
 int run_recognize(const RecognizeCommandArgs& args);
@@ -126,5 +165,8 @@ int run_devices();
 int run_params();  ///< `hvs params`: the default settings as JSON on stdout
 int run_serve(const ServeCommandArgs& args);   ///< `hvs serve`: the network service (app/cmd_serve.cpp)
 int run_client(const ClientCommandArgs& args); ///< `hvs client`: its command-line client (app/cmd_client.cpp)
+int run_worker(const WorkerCommandArgs& args); ///< `hvs worker`: a worker of the sites' queue (app/cmd_worker.cpp)
+/// `hvs site`: a capture site's batch through the queue (app/cmd_site.cpp); exit 3 = results still outstanding.
+int run_site(const SiteCommandArgs& args);
 
 }  // namespace hvs::app

@@ -171,8 +171,62 @@ int main(int argc, char** argv) {
   cl->add_option("--models", client.models, "recognize: only these class ids, comma-separated (default: every model)");
   cl->add_flag("--depth-png", client.depth_png, "send depth as 16-bit PNG (0.1 mm units) instead of raw float");
 
+  auto queue_options = [](CLI::App* c, hvs::app::QueueCommandArgs& q) {
+    c->add_option("--nats", q.nats, "NATS server URL (the hub, or the site's leaf node)")->required();
+    c->add_option("--creds", q.creds, "NATS credentials file")->check(CLI::ExistingFile);
+    c->add_option("--token-file", q.token_file, "file whose first line is the NATS token")->check(CLI::ExistingFile);
+    c->add_option("--user", q.user, "NATS user (deploy/nats/hub.conf)");
+    c->add_option("--password-file", q.password_file, "file whose first line is the user's password")
+        ->check(CLI::ExistingFile);
+    c->add_option("--tls-ca", q.tls_ca, "PEM CA: connect with TLS, trusting certificates it signed")
+        ->check(CLI::ExistingFile);
+  };
+  hvs::app::WorkerCommandArgs worker;
+  auto* wk = app.add_subcommand("worker", "pull capture-site jobs from NATS JetStream, verify or recognise each, "
+                                          "publish the result, acknowledge; SIGTERM drains");
+  queue_options(wk, worker.queue);
+  wk->add_option("--models", worker.models, "folder of obj_XXXXXX.{ply,glb,gltf} models")->required();
+  wk->add_option("--params", worker.params, "settings file (as `hvs serve --params`)")->check(CLI::ExistingFile);
+  wk->add_option("--backend", worker.backend, "gpu (Vulkan) or cpu (reference)")->transform(kBackends);
+  wk->add_option("--device", worker.device, "Vulkan device name (substring); default $HVS_VK_DEVICE or the best");
+  wk->add_option("--concurrency", worker.concurrency, "jobs in flight at once")->check(CLI::Range(1, 64));
+  wk->add_option("--metrics", worker.metrics, "host:port for Prometheus metrics at /metrics (off by default)");
+  wk->add_option("--metrics-port-file", worker.metrics_port_file, "write the bound metrics port to this file");
+  wk->add_option("--name", worker.name, "this worker's name in its results (default host:pid)");
+  wk->add_option("--ack-wait-s", worker.ack_wait_s,
+                 "a job not acknowledged within this goes to another worker (set when the consumer is made)")
+      ->check(CLI::Range(0.1, 86400.0));
+  wk->add_option("--max-deliver", worker.max_deliver,
+                 "deliveries of a job at most; the last is answered ABORTED (set when the consumer is made)")
+      ->check(CLI::Range(1, 1000));
+  wk->add_option("--max-hypotheses", worker.max_hypotheses, "hypotheses per job");
+  wk->add_option("--max-pixels", worker.max_pixels, "pixels per frame");
+
+  hvs::app::SiteCommandArgs site;
+  auto* st = app.add_subcommand("site", "a capture site: publish a dataset's images as queue jobs (verify with "
+                                        "--hypotheses, else recognize), collect the results as `hvs verify` writes them");
+  queue_options(st, site.queue);
+  st->add_option("--site", site.site, "the site's name: jobs on hvs.jobs.<site>, results on hvs.results.<site>")
+      ->required();
+  st->add_option("--dataset", site.dataset, "BOP dataset root")->required();
+  st->add_option("--hypotheses", site.hypotheses, "BOP results CSV: verify these (default: recognize)")
+      ->check(CLI::ExistingFile);
+  st->add_option("--out", site.out, "results CSV (BOP19 format, as `hvs verify` / `hvs recognize --out`)")->required();
+  st->add_option("--report", site.report, "the results as JSON (hvs.v1.QueueResult each)");
+  st->add_option("--journal", site.journal, "folder of the results collected so far (default <out>.journal)");
+  st->add_option("--scene", site.scene, "only this scene_id")->check(CLI::NonNegativeNumber);
+  st->add_option("--im-id", site.im_id, "only this im_id")->check(CLI::NonNegativeNumber);
+  st->add_option("--search", site.search, "verify: scene search: exhaustive, greedy, ga or none")
+      ->check(CLI::IsMember({"none", "exhaustive", "greedy", "ga"}));
+  st->add_option("--models", site.models, "recognize: only these class ids, comma-separated");
+  st->add_flag("--depth-png", site.depth_png, "send depth as 16-bit PNG (0.1 mm) instead of raw float");
+  st->add_option("--timeout-s", site.timeout_s,
+                 "stop waiting after this long without a new result (exit 3; run again to collect the rest)")
+      ->check(CLI::PositiveNumber);
+  st->add_flag("--no-progress", no_progress, "no progress output");
+
   CLI11_PARSE(app, argc, argv);
-  render.progress = verify.progress = recognize.progress = !no_progress;
+  render.progress = verify.progress = recognize.progress = site.progress = !no_progress;
   if (r->parsed()) return hvs::app::run_render(render);
   if (v->parsed()) return hvs::app::run_verify(verify);
   if (g->parsed()) return hvs::app::run_recognize(recognize);
@@ -181,5 +235,7 @@ int main(int argc, char** argv) {
   if (pa->parsed()) return hvs::app::run_params();
   if (sv->parsed()) return hvs::app::run_serve(serve);
   if (cl->parsed()) return hvs::app::run_client(client);
+  if (wk->parsed()) return hvs::app::run_worker(worker);
+  if (st->parsed()) return hvs::app::run_site(site);
   return 2;
 }

@@ -31,9 +31,10 @@ add_library(hvs::queue ALIAS hvs_queue)
 find_package(OpenSSL REQUIRED)
 # hvs_server: the transport -- service, scheduler, model store, web view, client helpers. The commands that run
 # them (`hvs serve`, `hvs client`) are app/'s.
-add_library(hvs_server STATIC model_store.cpp scheduler.cpp service.cpp service_recognize.cpp client.cpp web_view.cpp)
+add_library(hvs_server STATIC model_store.cpp scheduler.cpp service.cpp service_recognize.cpp responses.cpp client.cpp
+  web_view.cpp queue_worker.cpp)
 target_include_directories(hvs_server PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(hvs_server
-  PUBLIC hvs_convert hvs::proto hvs::http hvs::pipeline gRPC::grpc++
+  PUBLIC hvs_convert hvs::proto hvs::http hvs::queue hvs::pipeline gRPC::grpc++
   PRIVATE hvs::warnings hvs::match OpenSSL::Crypto nlohmann_json::nlohmann_json)
 add_library(hvs::server ALIAS hvs_server)

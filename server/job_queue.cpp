@@ -33,7 +33,7 @@ Status JobQueueParams::validate() const {
   if (stream.empty() || stream.find_first_of(" .*>") != std::string::npos)
     return bad("stream must be a name without spaces, '.', '*' or '>' (got \"" + stream + "\")");
   if (subjects.empty()) return bad("subjects is empty");
-  if (durable.empty() || durable.find_first_of(" .*>") != std::string::npos)
+  if ((durable.empty() && role == Role::Site) || durable.find_first_of(" .*>") != std::string::npos)
     return bad("durable must be a name without spaces, '.', '*' or '>' (got \"" + durable + "\")");
   if (!(ack_wait_s >= 0.1) || !std::isfinite(ack_wait_s)) return bad("ack_wait_s must be >= 0.1");
   if (max_deliver < 1) return bad("max_deliver must be >= 1 (got " + std::to_string(max_deliver) + ")");
@@ -82,6 +82,13 @@ Status Job::nak() {
   return {};
 }
 
+Status Job::in_progress() {
+  if (!msg_) return Error{"queue: the job was answered already"};
+  const natsStatus s = natsMsg_InProgress(msg_->msg, &msg_->options);
+  if (s != NATS_OK) return nats_error("queue: extending " + subject_, s);
+  return {};
+}
+
 // ---- JobQueue -------------------------------------------------------------------------------------------------
 
 struct JobQueue::Impl {
@@ -114,6 +121,38 @@ void on_async_error(natsConnection* nc, natsSubscription*, natsStatus err, void*
 
 }  // namespace
 
+namespace {
+
+/// The durable consumer `durable` of the stream, made when missing (an existing one is kept as it is).
+Status make_consumer(JobQueue::Impl& impl, const std::string& durable, const std::string& filter, int max_deliver) {
+  const JobQueueParams& p = impl.params;
+  jsErrCode jerr = static_cast<jsErrCode>(0);
+  jsConsumerInfo* ci = nullptr;
+  natsStatus s = js_GetConsumerInfo(&ci, impl.js, p.stream.c_str(), durable.c_str(), nullptr, &jerr);
+  jsConsumerInfo_Destroy(ci);
+  if (s == NATS_NOT_FOUND) {
+    jsConsumerConfig cc;
+    jsConsumerConfig_Init(&cc);
+    cc.Durable = durable.c_str();
+    cc.AckPolicy = js_AckExplicit;
+    cc.AckWait = to_ns(p.ack_wait_s);
+    cc.MaxDeliver = max_deliver;
+    cc.FilterSubject = filter.empty() ? nullptr : filter.c_str();
+    ci = nullptr;
+    s = js_AddConsumer(&ci, impl.js, p.stream.c_str(), &cc, nullptr, &jerr);
+    jsConsumerInfo_Destroy(ci);
+    if (s != NATS_OK) {  // another worker may have made it meanwhile
+      ci = nullptr;
+      if (js_GetConsumerInfo(&ci, impl.js, p.stream.c_str(), durable.c_str(), nullptr, nullptr) == NATS_OK) s = NATS_OK;
+      jsConsumerInfo_Destroy(ci);
+    }
+  }
+  if (s != NATS_OK) return nats_error("queue: consumer " + durable + " of " + p.stream, s, jerr);
+  return {};
+}
+
+}  // namespace
+
 JobQueue::JobQueue(std::unique_ptr<Impl> impl) : impl_(std::move(impl)) {}
 JobQueue::~JobQueue() = default;
 
@@ -129,6 +168,9 @@ Result<std::unique_ptr<JobQueue>> JobQueue::open(const JobQueueParams& p) {
   if (s == NATS_OK && !p.token.empty()) s = natsOptions_SetToken(opts, p.token.c_str());
   if (s == NATS_OK) s = natsOptions_SetErrorHandler(opts, on_async_error, impl.get());
   if (s == NATS_OK && !p.creds_file.empty()) s = natsOptions_SetUserCredentialsFromFiles(opts, p.creds_file.c_str(), nullptr);
+  if (s == NATS_OK && !p.tls_ca.empty()) s = natsOptions_SetSecure(opts, true);
+  if (s == NATS_OK && !p.tls_ca.empty()) s = natsOptions_LoadCATrustedCertificates(opts, p.tls_ca.c_str());
+  if (s == NATS_OK && !p.inbox_prefix.empty()) s = natsOptions_SetCustomInboxPrefix(opts, p.inbox_prefix.c_str());
   if (s == NATS_OK) s = natsOptions_SetMaxReconnect(opts, -1);  // a worker outlives a restart of the server
   if (s == NATS_OK) s = natsConnection_Connect(&impl->connection, opts);
   natsOptions_Destroy(opts);
@@ -159,26 +201,21 @@ Result<std::unique_ptr<JobQueue>> JobQueue::open(const JobQueueParams& p) {
     jsStreamInfo_Destroy(si);
   }
   if (s != NATS_OK) return nats_error("queue: stream " + p.stream, s, jerr);
-  jsConsumerInfo* ci = nullptr;
-  s = js_GetConsumerInfo(&ci, impl->js, p.stream.c_str(), p.durable.c_str(), nullptr, &jerr);
-  jsConsumerInfo_Destroy(ci);
-  if (s == NATS_NOT_FOUND) {
-    jsConsumerConfig cc;
-    jsConsumerConfig_Init(&cc);
-    cc.Durable = p.durable.c_str();
-    cc.AckPolicy = js_AckExplicit;
-    cc.AckWait = to_ns(p.ack_wait_s);
-    cc.MaxDeliver = p.max_deliver;
-    ci = nullptr;
-    s = js_AddConsumer(&ci, impl->js, p.stream.c_str(), &cc, nullptr, &jerr);
-    jsConsumerInfo_Destroy(ci);
+  if (!p.durable.empty()) {
+    const std::string filter = p.filter_subject;
+    if (Status st = make_consumer(*impl, p.durable, filter, p.max_deliver); !st) return st.error();
   }
-  if (s != NATS_OK) return nats_error("queue: consumer " + p.durable + " of " + p.stream, s, jerr);
   return std::unique_ptr<JobQueue>(new JobQueue(std::move(impl)));
 }
 
 Result<Published> JobQueue::publish(const std::string& subject, const std::string& data, const std::string& msg_id) {
   if (subject.empty()) return Error{"queue: the job subject is empty", ErrorCode::InvalidArgument};
+  const int64_t limit = max_payload();
+  if (limit > 0 && static_cast<int64_t>(data.size()) + 512 > limit)  // 512: the message id header and framing
+    return Error{"queue: publishing " + subject + ": the message is " + std::to_string(data.size()) +
+                     " bytes but the server takes at most " + std::to_string(limit) +
+                     " (its max_payload; deploy/nats/hub.conf sets 32 MB)",
+                 ErrorCode::ResourceExhausted};
   jsPubOptions po;
   jsPubOptions_Init(&po);
   po.MsgId = msg_id.empty() ? nullptr : msg_id.c_str();
@@ -205,19 +242,43 @@ Result<std::vector<Job>> JobQueue::fetch(int max, double timeout_s) {
   if (max < 1) return Error{"queue: fetch at least one job", ErrorCode::InvalidArgument};
   jsErrCode jerr = static_cast<jsErrCode>(0);
   natsStatus s = NATS_OK;
+  if (impl_->params.durable.empty())
+    return Error{"queue: this connection has no consumer to fetch from", ErrorCode::InvalidArgument};
+  {
+    std::lock_guard<std::mutex> lock(impl_->mutex);
+    impl_->refused.clear();
+  }
+  auto refused = [&]() -> std::string {
+    std::lock_guard<std::mutex> lock(impl_->mutex);
+    return impl_->refused;
+  };
   if (!impl_->pull) {
+    const std::string& subject =
+        impl_->params.filter_subject.empty() ? impl_->params.subjects : impl_->params.filter_subject;
     jsSubOptions so;
     jsSubOptions_Init(&so);
     so.Stream = impl_->params.stream.c_str();
     so.Consumer = impl_->params.durable.c_str();  // bound to the durable consumer open() made
-    s = js_PullSubscribe(&impl_->pull, impl_->js, impl_->params.subjects.c_str(), impl_->params.durable.c_str(),
-                         &impl_->options, &so, &jerr);
-    if (s != NATS_OK) return nats_error("queue: pulling from " + impl_->params.stream, s, jerr);
+    s = js_PullSubscribe(&impl_->pull, impl_->js, subject.c_str(), impl_->params.durable.c_str(), &impl_->options,
+                         &so, &jerr);
+    const std::string what = "queue: pulling from " + impl_->params.stream + " consumer " + impl_->params.durable;
+    if (s != NATS_OK && !refused().empty())
+      return Error{what + ": permission denied: " + refused(), ErrorCode::InvalidArgument};
+    if (s == NATS_NOT_FOUND) return Error{what + ": there is no such consumer yet", ErrorCode::NotFound};
+    if (s != NATS_OK) return nats_error(what, s, jerr);
   }
   natsMsgList list{};
   s = natsSubscription_Fetch(&list, impl_->pull, max, to_ms(timeout_s), &jerr);
   std::vector<Job> jobs;
-  if (s == NATS_TIMEOUT) return jobs;  // nothing waiting
+  if (s != NATS_OK && s != NATS_TIMEOUT && !refused().empty())
+    return Error{"queue: fetching from " + impl_->params.stream + ": permission denied: " + refused(),
+                 ErrorCode::InvalidArgument};
+  if (s == NATS_TIMEOUT) {  // nothing waiting, or a refused request that never got an answer
+    if (!refused().empty())
+      return Error{"queue: fetching from " + impl_->params.stream + ": permission denied: " + refused(),
+                   ErrorCode::InvalidArgument};
+    return jobs;
+  }
   if (s != NATS_OK) return nats_error("queue: fetching from " + impl_->params.stream, s, jerr);
   for (int i = 0; i < list.Count; ++i) {
     auto m = std::make_unique<Job::Msg>();
@@ -239,5 +300,14 @@ Result<uint64_t> JobQueue::pending() {
   jsStreamInfo_Destroy(si);
   return n;
 }
+
+Status JobQueue::ensure_consumer(const std::string& durable, const std::string& filter_subject) {
+  if (durable.empty() || durable.find_first_of(" .*>") != std::string::npos)
+    return Error{"queue: a consumer name without spaces, '.', '*' or '>' (got \"" + durable + "\")",
+                 ErrorCode::InvalidArgument};
+  return make_consumer(*impl_, durable, filter_subject, -1);
+}
+
+int64_t JobQueue::max_payload() const { return natsConnection_GetMaxPayload(impl_->connection); }
 
 }  // namespace hvs::queue

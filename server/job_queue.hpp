@@ -16,8 +16,9 @@
 
 namespace hvs::queue {
 
-/// What a connection does: a worker pulls jobs (and makes the stream and its consumer when missing); a site
-/// only publishes, with permissions for its own job subject and nothing of the stream's administration.
+/// What a connection does: a worker makes the stream and its consumer when missing (its connection may use the
+/// JetStream API); a site administers nothing: it publishes its own jobs and pulls its own results from a
+/// consumer a worker made for it, with permissions for exactly those subjects (deploy/nats/hub.conf).
 enum class Role { Worker, Site };
 
 struct JobQueueParams {
@@ -25,7 +26,11 @@ struct JobQueueParams {
   std::string url = "nats://127.0.0.1:4222";  ///< the NATS server (or a leaf node) to connect to
   std::string stream = "HVS_JOBS";             ///< the work-queue stream (created when missing)
   std::string subjects = "hvs.jobs.>";         ///< its subjects: a site's jobs are hvs.jobs.<site>
-  std::string durable = "hvs-workers";         ///< the pull consumer all workers share
+  /// The durable pull consumer fetch() reads: the one all workers share, or a site's results consumer. A worker
+  /// makes it when missing; "" = none (a connection that only publishes, as a worker's results stream).
+  std::string durable = "hvs-workers";
+  /// The subjects the consumer takes ("" = all of `subjects`): a site's results consumer takes hvs.results.<site>.
+  std::string filter_subject;
   /// A delivered job not acknowledged within this time goes to another worker [s].
   double ack_wait_s = 60;
   /// A job delivered this often without an acknowledgement is not delivered again (a poison job that kills its
@@ -39,6 +44,10 @@ struct JobQueueParams {
   std::string user, password;            ///< user and password (deploy/nats/hub.conf), or empty
   std::string token;                     ///< a token (--token-file), or empty
   std::string creds_file;                ///< a NATS credentials file (--creds), or empty
+  /// Where this connection's replies arrive ("" = "_INBOX"): a site's own prefix, "_INBOX.<site>", lets the
+  /// server allow it to subscribe to its own replies only (deploy/nats/hub.conf), not to another site's results.
+  std::string inbox_prefix;
+  std::string tls_ca;                    ///< PEM CA file: connect with TLS, trusting it (--tls-ca), or empty
 
   Status validate() const;  ///< names the first bad field
 };
@@ -58,6 +67,8 @@ class Job {
   uint64_t delivered() const { return delivered_; }      ///< 1 on the first delivery
   Status ack();  ///< done: the stream deletes it
   Status nak();  ///< give it back for redelivery now
+  /// Still working on it: the ack wait starts again (a long recognition is not redelivered meanwhile).
+  Status in_progress();
 
  private:
   friend class JobQueue;
@@ -90,6 +101,12 @@ class JobQueue {
   Result<std::vector<Job>> fetch(int max, double timeout_s);
   /// Jobs stored in the stream (published and not yet acknowledged).
   Result<uint64_t> pending();
+  /// Makes the durable consumer `durable` over `filter_subject` when missing (explicit acks, delivered until
+  /// acknowledged: a site's results are never dropped). Workers make a site's results consumer with this
+  /// before its first result, so a site reads from a consumer it cannot reconfigure.
+  Status ensure_consumer(const std::string& durable, const std::string& filter_subject);
+  /// The largest message the server takes [bytes] (its max_payload).
+  int64_t max_payload() const;
 
   struct Impl;  ///< opaque: the connection, its JetStream context and its pull subscription
 

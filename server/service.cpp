@@ -11,7 +11,7 @@
 #include <optional>
 #include <thread>
 
-#include "pipeline/scene_export.hpp"
+#include "server/responses.hpp"
 #include "match/cluster.hpp"
 #include "match/world_segmentation.hpp"
 
@@ -126,39 +126,6 @@ JobOutcome VerifierService::run_job(grpc::ServerContext* ctx, Job job) {
   }
 }
 
-void VerifierService::fill(const VerifyInput& in, JobOutput& out, v1::VerifyResponse* res) const {
-  res->set_request_id(in.request_id);
-  res->set_frame_id(in.frame_id);
-  res->set_device(out.device);
-  const bool scene = out.scene.has_value();
-  static const std::vector<std::string> no_sites;
-  for (const HypothesisResult& r : out.results) {
-    const StoredModel* m = out.models->find(r.hypothesis.model_id);
-    to_proto(r, in.hypotheses[r.index], m ? m->site_names : no_sites, scene, in.options.pixel_stride,
-             res->add_verifications());
-  }
-  if (scene) to_proto(*out.scene, in.hypotheses, res->mutable_scene());
-  v1::Timing* t = res->mutable_timing();
-  t->set_queue_s(out.queue_s);
-  t->set_verify_s(out.verify_s);
-  t->set_batch_requests(out.batch_requests);
-  t->set_batch_hypotheses(out.batch_hypotheses);
-  if (in.options.return_scene_glb) {
-    pipeline::ExportNaming naming;  // "index": the hypothesis's place in the request
-    naming.more = [&](const HypothesisResult& r, json& ex) { ex["detection_id"] = in.hypotheses[r.index].detection_id; };
-    const std::vector<pipeline::ExportObject> objects = pipeline::accepted_objects(
-        out.results,
-        [&](int id) -> const Model* {
-          const StoredModel* m = out.models->find(id);
-          return m ? &m->model : nullptr;
-        },
-        naming, scene);
-    json sx = {{"frame_id", in.frame_id}, {"request_id", in.request_id}, {"accepted", objects.size()}};
-    if (scene) sx["scene_score"] = out.scene->search.score;
-    if (auto bytes = pipeline::encode_scene_glb(in.frame, objects, sx)) res->set_scene_glb(bytes->data(), bytes->size());
-  }
-}
-
 grpc::Status VerifierService::Verify(grpc::ServerContext* ctx, const v1::VerifyRequest* req,
                                      v1::VerifyResponse* res) {
   Call call(*this, ctx, "Verify");
@@ -172,7 +139,7 @@ grpc::Status VerifierService::Verify(grpc::ServerContext* ctx, const v1::VerifyR
   VerifyInput keep = *in;  // the response needs the request's ids; the job takes its own copy
   JobOutcome o = run_job(ctx, std::move(*in));
   if (o.code != JobCode::Ok) return call.done({to_grpc(o.code), o.message});
-  fill(keep, o.output, res);
+  fill_verify_response(keep, o.output, res);
   res->mutable_timing()->set_total_s(since(t0));
   call.extra["batch_requests"] = o.output.batch_requests;
   if (view_) view_->frame_verified(keep, o.output, 0);
@@ -280,7 +247,7 @@ grpc::Status VerifierService::VerifyStream(grpc::ServerContext* ctx,
       VerifyInput keep = *in;
       o = run_job(ctx, std::move(*in));
       if (o.code == JobCode::Ok) {
-        fill(keep, o.output, out.mutable_response());
+        fill_verify_response(keep, o.output, out.mutable_response());
         out.mutable_response()->mutable_timing()->set_total_s(since(t0));
         if (view_) view_->frame_verified(keep, o.output, next.first);
       } else {

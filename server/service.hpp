@@ -85,7 +85,6 @@ class VerifierService final : public v1::HypothesisVerifier::Service {
   grpc::Status recognize_one(grpc::ServerContext* ctx, const RecognizeWireInput& in, v1::RecognizeResponse* res,
                              uint64_t sequence);
   grpc::Status check_models(const std::vector<WireHypothesis>& hyps) const;
-  void fill(const VerifyInput& in, JobOutput& out, v1::VerifyResponse* res) const;
 
   ServiceParams params_;
   ModelStore& store_;

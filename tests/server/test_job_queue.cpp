@@ -199,6 +199,7 @@ TEST(JobQueuePermissions, ASiteMayPublishItsOwnJobsOnlyWithTheShippedAccounts) {
     ASSERT_TRUE(worker.ok()) << worker.message();
     p.role = Role::Site;
     p.user = "site-a", p.password = "a-secret";
+    p.inbox_prefix = "_INBOX.site-a";  // the only replies site A may subscribe to
     auto site_a = JobQueue::open(p);
     ASSERT_TRUE(site_a.ok()) << site_a.message();
     auto own = (*site_a)->publish("hvs.jobs.site-a", "frame", "site-a/1/0/h");
@@ -215,6 +216,34 @@ TEST(JobQueuePermissions, ASiteMayPublishItsOwnJobsOnlyWithTheShippedAccounts) {
     ASSERT_EQ(jobs->size(), 1u);
     EXPECT_EQ(jobs->front().subject(), "hvs.jobs.site-a");
     EXPECT_TRUE(jobs->front().ack().ok());
+    // The read side: a result for B, in B's consumer made by the worker. Site A cannot pull it, neither through
+    // B's consumer nor by listening on B's subject; its own consumer has nothing of B's.
+    JobQueueParams rp = p;
+    rp.role = Role::Worker;
+    rp.user = "worker", rp.password = "worker-secret";
+    rp.inbox_prefix.clear();
+    rp.stream = "HVS_RESULTS", rp.subjects = "hvs.results.>", rp.durable = "";
+    auto results = JobQueue::open(rp);
+    ASSERT_TRUE(results.ok()) << results.message();
+    ASSERT_TRUE((*results)->ensure_consumer("site-b", "hvs.results.site-b").ok());
+    ASSERT_TRUE((*results)->ensure_consumer("site-a", "hvs.results.site-a").ok());
+    ASSERT_TRUE((*results)->publish("hvs.results.site-b", "result of B", "site-b/1/0/h").ok());
+    JobQueueParams ap = p;
+    ap.stream = "HVS_RESULTS", ap.subjects = "hvs.results.>";
+    ap.durable = "site-b", ap.filter_subject = "hvs.results.site-b";
+    auto a_reads_b = JobQueue::open(ap);
+    ASSERT_TRUE(a_reads_b.ok()) << a_reads_b.message();
+    auto stolen = (*a_reads_b)->fetch(5, 1.0);
+    ASSERT_FALSE(stolen.ok());
+    std::printf("site A reading B's results: %s\n", stolen.message().c_str());
+    EXPECT_THAT(stolen.message(), HasSubstr("permission denied"));
+    ap.durable = "site-a", ap.filter_subject = "hvs.results.site-a";
+    auto a_reads_a = JobQueue::open(ap);
+    ASSERT_TRUE(a_reads_a.ok()) << a_reads_a.message();
+    auto own_results = (*a_reads_a)->fetch(5, 1.0);
+    ASSERT_TRUE(own_results.ok()) << own_results.message();
+    EXPECT_TRUE(own_results->empty());
+    EXPECT_EQ((*results)->pending().value(), 1u);  // B's result is still there for B
     // A site cannot administer the stream: opened as a worker, site A gets the server's refusal.
     p.role = Role::Worker;
     p.durable = "site-a-consumer";
