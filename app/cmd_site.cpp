@@ -184,8 +184,8 @@ int run_site(const SiteCommandArgs& a) {
       auto p = (*jq)->publish(subject, j.bytes, j.id);
       bar.tick();
       if (!p) {
-        if (p.error().code == ErrorCode::InvalidArgument || p.error().code == ErrorCode::Io)
-          return fail(p.message());  // permission denied, or the server went away: nothing more can go
+        if (p.error().code != ErrorCode::ResourceExhausted)
+          return fail(p.message());  // permission denied, no stream, the server away: nothing more can go
         std::fprintf(stderr, "hvs site: scene %d image %d: %s\n", j.scene_id, j.im_id, p.message().c_str());
         ++problems;
         wanted.erase(j.id);

@@ -231,6 +231,10 @@ Result<Published> JobQueue::publish(const std::string& subject, const std::strin
     std::lock_guard<std::mutex> lock(impl_->mutex);
     if (!impl_->refused.empty())
       return Error{"queue: publishing " + subject + ": permission denied: " + impl_->refused, ErrorCode::InvalidArgument};
+    if (s == NATS_NO_RESPONDERS)
+      return Error{"queue: publishing " + subject + ": no JetStream stream takes " + subject +
+                       " (the first `hvs worker` makes the streams)",
+                   ErrorCode::NotFound};
     return nats_error("queue: publishing " + subject, s, jerr);
   }
   Published out{ack->Sequence, ack->Duplicate};

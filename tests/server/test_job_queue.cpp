@@ -20,74 +20,18 @@
 #include <thread>
 
 #include "server/job_queue.hpp"
+#include "tests/support/nats_server.hpp"
 
 extern char** environ;
 
 namespace hvs::queue {
 namespace {
 
+using test::free_port;
+using test::NatsServer;
+
 namespace fs = std::filesystem;
 using ::testing::HasSubstr;
-
-int free_port() {
-  const int fd = socket(AF_INET, SOCK_STREAM, 0);
-  sockaddr_in a{};
-  a.sin_family = AF_INET;
-  a.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
-  bind(fd, reinterpret_cast<sockaddr*>(&a), sizeof a);
-  socklen_t n = sizeof a;
-  getsockname(fd, reinterpret_cast<sockaddr*>(&a), &n);
-  close(fd);
-  return ntohs(a.sin_port);
-}
-
-bool accepts(int port) {
-  const int fd = socket(AF_INET, SOCK_STREAM, 0);
-  sockaddr_in a{};
-  a.sin_family = AF_INET;
-  a.sin_port = htons(static_cast<uint16_t>(port));
-  a.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
-  const bool ok = connect(fd, reinterpret_cast<sockaddr*>(&a), sizeof a) == 0;
-  close(fd);
-  return ok;
-}
-
-/// A nats-server with JetStream on a loopback port, its store in `store`.
-class NatsServer {
- public:
-  /// `config`: a configuration file (-c), or "" for none; its $VARIABLES come from the environment.
-  NatsServer(int port, const fs::path& store, const std::string& config = "")
-      : port_(port), store_(store), config_(config) {
-    start();
-  }
-  ~NatsServer() { stop(SIGTERM); }
-  void start() {
-    const std::string bin = fs::exists("/usr/sbin/nats-server") ? "/usr/sbin/nats-server" : "nats-server";
-    const std::string port = std::to_string(port_), dir = store_.string();
-    std::vector<std::string> args = {bin, "-js", "-a", "127.0.0.1", "-p", port, "-l", dir + "/nats.log"};
-    if (config_.empty()) args.insert(args.end(), {"-sd", dir});
-    else args.insert(args.end(), {"-c", config_});  // its store_dir: $HVS_NATS_STORE
-    std::vector<char*> argv;
-    for (auto& a : args) argv.push_back(a.data());
-    argv.push_back(nullptr);
-    ASSERT_EQ(posix_spawnp(&pid_, bin.c_str(), nullptr, nullptr, argv.data(), environ), 0) << "cannot start " << bin;
-    for (int i = 0; i < 100 && !accepts(port_); ++i) std::this_thread::sleep_for(std::chrono::milliseconds(50));
-    ASSERT_TRUE(accepts(port_)) << "nats-server did not listen on port " << port_;
-  }
-  void stop(int signal) {
-    if (pid_ <= 0) return;
-    kill(pid_, signal);
-    waitpid(pid_, nullptr, 0);
-    pid_ = -1;
-  }
-  std::string url() const { return "nats://127.0.0.1:" + std::to_string(port_); }
-
- private:
-  int port_;
-  fs::path store_;
-  std::string config_;
-  pid_t pid_ = -1;
-};
 
 struct JobQueueOnNats : ::testing::Test {
   fs::path store = fs::temp_directory_path() / ("hvs_test_nats_" + std::to_string(getpid()) + "_" +
