@@ -91,15 +91,18 @@ Result<std::vector<SiteJob>> build_jobs(const SiteCommandArgs& a, const BopDatas
     qj.set_im_id(im);
     std::string content;
     qj.SerializeToString(&content);  // without the id: the id is made from it
-    char prefix[96];
-    std::snprintf(prefix, sizeof prefix, "%s/%d/%d/", a.site.c_str(), scene, im);
-    SiteJob j;
-    j.scene_id = scene, j.im_id = im;
-    j.id = prefix + server::sha256_hex(content).substr(0, 24);
-    j.file = journal_file_of(j.id);
-    qj.set_job_id(j.id);
-    qj.SerializeToString(&j.bytes);
-    jobs.push_back(std::move(j));
+    const std::string hash = server::sha256_hex(content).substr(0, 24);
+    for (int rep = 0; rep < a.repeat; ++rep) {
+      char prefix[96];
+      std::snprintf(prefix, sizeof prefix, "%s/%d/%d/", a.site.c_str(), scene, im);
+      SiteJob j;
+      j.scene_id = scene, j.im_id = im;
+      j.id = prefix + hash + (a.repeat > 1 ? "/" + std::to_string(rep) : "");
+      j.file = journal_file_of(j.id);
+      qj.set_job_id(j.id);
+      qj.SerializeToString(&j.bytes);
+      jobs.push_back(std::move(j));
+    }
   };
   if (!a.hypotheses.empty()) {
     auto images = image_jobs(a.hypotheses, a.scene, a.im_id, nullptr, "hvs site", problems);
@@ -173,9 +176,23 @@ int run_site(const SiteCommandArgs& a) {
   if (Status s = queue_credentials(a.queue, jp); !s) return fail(s.message());
   jp.role = queue::Role::Site;
   jp.inbox_prefix = "_INBOX." + a.site;  // the replies only this site may read (deploy/nats/hub.conf)
+  std::string subject = "hvs.jobs." + a.site;
+  queue::JobQueueParams rp = jp;  // the results: the site's consumer of HVS_RESULTS
+  rp.stream = "HVS_RESULTS";
+  rp.subjects = "hvs.results.>";
+  rp.durable = a.site;
+  rp.filter_subject = "hvs.results." + a.site;
+  if (!a.hub_domain.empty()) {  // a leaf node: the jobs stay on it (its own stream) until the hub sources them
+    jp.role = queue::Role::Worker;  // the leaf is the site's own server: it makes the stream
+    jp.stream = "HVS_EDGE";
+    jp.subjects = "hvs.edge.>";
+    jp.durable.clear();
+    jp.work_queue = false;
+    subject = "hvs.edge." + a.site;
+    rp.domain = a.hub_domain;
+  }
   auto jq = queue::JobQueue::open(jp);
   if (!jq) return fail(jq.message());
-  const std::string subject = "hvs.jobs." + a.site;
   int published = 0, already = 0;
   {
     Progress bar("publish", static_cast<long>(jobs->size() - results.size()), a.progress);
@@ -198,11 +215,6 @@ int run_site(const SiteCommandArgs& a) {
                a.site.c_str(), jobs->size(), published, already, results.size());
 
   // Collect until every job has its result, or nothing came for timeout_s.
-  queue::JobQueueParams rp = jp;
-  rp.stream = "HVS_RESULTS";
-  rp.subjects = "hvs.results.>";
-  rp.durable = a.site;
-  rp.filter_subject = "hvs.results." + a.site;
   auto rq = queue::JobQueue::open(rp);
   if (!rq) return fail(rq.message());
   auto missing = [&] {

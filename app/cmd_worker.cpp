@@ -62,6 +62,7 @@ int run_worker(const WorkerCommandArgs& a) {
   wp.jobs.role = queue::Role::Worker;
   wp.jobs.ack_wait_s = a.ack_wait_s;
   wp.jobs.max_deliver = a.max_deliver;
+  wp.jobs.source_domains = a.edge_sites;
   wp.concurrency = a.concurrency;
   wp.name = a.name;
   wp.limits.max_pixels = a.max_pixels;

@@ -141,6 +141,7 @@ struct WorkerCommandArgs {
   int max_deliver = 5;                     ///< JobQueueParams::max_deliver when the consumer is made
   int max_hypotheses = 1024;               ///< RequestLimits::max_hypotheses
   long long max_pixels = 2048LL * 1536;    ///< RequestLimits::max_pixels
+  std::vector<std::string> edge_sites;     ///< JetStream domains of leaf-node sites whose HVS_EDGE is sourced
 };
 
 struct SiteCommandArgs {
@@ -154,6 +155,10 @@ struct SiteCommandArgs {
   std::string models;                      ///< recognize: only these class ids, comma-separated
   bool depth_png = false;
   double timeout_s = 300;                  ///< give up waiting after this long without a new result [s] (exit 3)
+  /// On a leaf node: the hub's JetStream domain. Jobs go to the leaf's own stream HVS_EDGE (made when missing,
+  /// subject hvs.edge.<site>), which the hub sources; results are read from the hub's domain. "" = not a leaf.
+  std::string hub_domain;
+  int repeat = 1;                          ///< send every image this many times, as separate jobs
   bool progress = true;
 };
 

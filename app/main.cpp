@@ -199,6 +199,9 @@ int main(int argc, char** argv) {
   wk->add_option("--max-deliver", worker.max_deliver,
                  "deliveries of a job at most; the last is answered ABORTED (set when the consumer is made)")
       ->check(CLI::Range(1, 1000));
+  wk->add_option("--edge-site", worker.edge_sites,
+                 "JetStream domain of a leaf-node site: its stream HVS_EDGE is sourced into the jobs stream "
+                 "(repeat for more sites)");
   wk->add_option("--max-hypotheses", worker.max_hypotheses, "hypotheses per job");
   wk->add_option("--max-pixels", worker.max_pixels, "pixels per frame");
 
@@ -219,6 +222,11 @@ int main(int argc, char** argv) {
   st->add_option("--search", site.search, "verify: scene search: exhaustive, greedy, ga or none")
       ->check(CLI::IsMember({"none", "exhaustive", "greedy", "ga"}));
   st->add_option("--models", site.models, "recognize: only these class ids, comma-separated");
+  st->add_option("--hub-domain", site.hub_domain,
+                 "on a leaf node: the hub's JetStream domain (jobs stored on the leaf's own stream HVS_EDGE, which "
+                 "the hub sources, so frames published while the hub is away are verified when it returns)");
+  st->add_option("--repeat", site.repeat, "send every image this many times, as separate jobs (load tests)")
+      ->check(CLI::Range(1, 100000));
   st->add_flag("--depth-png", site.depth_png, "send depth as 16-bit PNG (0.1 mm) instead of raw float");
   st->add_option("--timeout-s", site.timeout_s,
                  "stop waiting after this long without a new result (exit 3; run again to collect the rest)")

@@ -39,6 +39,11 @@ Status JobQueueParams::validate() const {
   if (max_deliver < 1) return bad("max_deliver must be >= 1 (got " + std::to_string(max_deliver) + ")");
   if (!(duplicate_window_s >= 1) || !std::isfinite(duplicate_window_s)) return bad("duplicate_window_s must be >= 1");
   if (max_bytes < (int64_t{1} << 20)) return bad("max_bytes must be >= 1 MiB");
+  auto is_name = [](const std::string& s) { return !s.empty() && s.find_first_of(" .*>") == std::string::npos; };
+  if (!domain.empty() && !is_name(domain)) return bad("domain must be a name without spaces, '.', '*' or '>'");
+  for (const std::string& d : source_domains)
+    if (!is_name(d)) return bad("source domain \"" + d + "\" must be a name without spaces, '.', '*' or '>'");
+  if (!source_domains.empty() && !is_name(edge_stream)) return bad("edge_stream must be a stream name");
   if (!(timeout_s > 0) || !std::isfinite(timeout_s)) return bad("timeout_s must be > 0");
   return {};
 }
@@ -177,6 +182,7 @@ Result<std::unique_ptr<JobQueue>> JobQueue::open(const JobQueueParams& p) {
   if (s != NATS_OK) return nats_error("queue: connecting to " + p.url, s, static_cast<jsErrCode>(0), ErrorCode::Io);
   jsOptions_Init(&impl->options);
   impl->options.Wait = to_ms(p.timeout_s);
+  if (!p.domain.empty()) impl->options.Domain = impl->params.domain.c_str();
   if ((s = natsConnection_JetStream(&impl->js, impl->connection, &impl->options)) != NATS_OK)
     return nats_error("queue: JetStream on " + p.url, s);
   if (p.role == Role::Site) return std::unique_ptr<JobQueue>(new JobQueue(std::move(impl)));
@@ -185,6 +191,21 @@ Result<std::unique_ptr<JobQueue>> JobQueue::open(const JobQueueParams& p) {
   jsStreamInfo* si = nullptr;
   s = js_GetStreamInfo(&si, impl->js, p.stream.c_str(), nullptr, &jerr);
   jsStreamInfo_Destroy(si);
+  // Edge sites' streams it sources: those of the stream's present sources, and those asked for.
+  std::vector<jsExternalStream> externals(p.source_domains.size());
+  std::vector<jsStreamSource> sources(p.source_domains.size());
+  std::vector<std::string> prefixes(p.source_domains.size());
+  std::vector<jsStreamSource*> source_list;
+  for (size_t i = 0; i < p.source_domains.size(); ++i) {
+    prefixes[i] = "$JS." + p.source_domains[i] + ".API";
+    jsExternalStream_Init(&externals[i]);
+    externals[i].APIPrefix = prefixes[i].c_str();
+    externals[i].DeliverPrefix = "";  // same account: the deliveries need no prefix (the library wants a string)
+    jsStreamSource_Init(&sources[i]);
+    sources[i].Name = p.edge_stream.c_str();
+    sources[i].External = &externals[i];
+    source_list.push_back(&sources[i]);
+  }
   if (s == NATS_NOT_FOUND) {
     jsStreamConfig cfg;
     jsStreamConfig_Init(&cfg);
@@ -192,12 +213,39 @@ Result<std::unique_ptr<JobQueue>> JobQueue::open(const JobQueueParams& p) {
     cfg.Name = p.stream.c_str();
     cfg.Subjects = subjects;
     cfg.SubjectsLen = 1;
-    cfg.Retention = js_WorkQueuePolicy;  // a job is deleted when acknowledged
-    cfg.Storage = js_FileStorage;        // and survives a restart of the server
+    // Work-queue: a job is deleted when acknowledged. Limits (an edge stream): kept for the duplicate window.
+    cfg.Retention = p.work_queue ? js_WorkQueuePolicy : js_LimitsPolicy;
+    if (!p.work_queue) cfg.MaxAge = to_ns(p.duplicate_window_s);
+    cfg.Storage = js_FileStorage;  // and survives a restart of the server
     cfg.Duplicates = to_ns(p.duplicate_window_s);
     cfg.MaxBytes = p.max_bytes;
+    cfg.Sources = source_list.empty() ? nullptr : source_list.data();
+    cfg.SourcesLen = static_cast<int>(source_list.size());
     si = nullptr;
     s = js_AddStream(&si, impl->js, &cfg, nullptr, &jerr);
+    jsStreamInfo_Destroy(si);
+  } else if (s == NATS_OK && !source_list.empty()) {  // an existing stream: add the edge sources it lacks
+    si = nullptr;
+    s = js_GetStreamInfo(&si, impl->js, p.stream.c_str(), nullptr, &jerr);
+    if (s == NATS_OK) {
+      std::vector<jsStreamSource*> all(si->Config->Sources, si->Config->Sources + si->Config->SourcesLen);
+      bool added = false;
+      for (jsStreamSource* want : source_list) {
+        bool have = false;
+        for (jsStreamSource* got : all)
+          have |= got->Name && got->External && got->External->APIPrefix &&
+                  std::string(got->Name) == want->Name && std::string(got->External->APIPrefix) == want->External->APIPrefix;
+        if (!have) all.push_back(want), added = true;
+      }
+      if (added) {
+        jsStreamConfig cfg = *si->Config;
+        cfg.Sources = all.data();
+        cfg.SourcesLen = static_cast<int>(all.size());
+        jsStreamInfo* updated = nullptr;
+        s = js_UpdateStream(&updated, impl->js, &cfg, nullptr, &jerr);
+        jsStreamInfo_Destroy(updated);
+      }
+    }
     jsStreamInfo_Destroy(si);
   }
   if (s != NATS_OK) return nats_error("queue: stream " + p.stream, s, jerr);

@@ -40,6 +40,17 @@ struct JobQueueParams {
   /// crash publishes nothing twice).
   double duplicate_window_s = 24 * 3600;
   int64_t max_bytes = int64_t{8} << 30;  ///< the stream's file storage at most [bytes]
+  /// Work-queue retention (a message is deleted when acknowledged). false: limits retention, messages kept for
+  /// duplicate_window_s -- an edge site's local stream, which the hub sources and does not acknowledge.
+  bool work_queue = true;
+  /// The JetStream domain whose API this connection uses ("" = its server's own): a site on a leaf node
+  /// publishes into its own domain and reads its results from the hub's.
+  std::string domain;
+  /// Edge sites: the stream of each of these JetStream domains named `edge_stream` is sourced into this one
+  /// (added to the stream's sources when missing), so frames a leaf node stored while the hub was unreachable
+  /// reach the workers when the link returns.
+  std::vector<std::string> source_domains;
+  std::string edge_stream = "HVS_EDGE";
   double timeout_s = 5;                  ///< connect and request timeout [s]
   std::string user, password;            ///< user and password (deploy/nats/hub.conf), or empty
   std::string token;                     ///< a token (--token-file), or empty

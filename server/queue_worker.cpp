@@ -78,6 +78,7 @@ Result<std::unique_ptr<QueueWorker>> QueueWorker::start(const QueueWorkerParams&
   rp.subjects = "hvs.results.>";
   rp.durable.clear();
   rp.filter_subject.clear();
+  rp.source_domains.clear();
   auto results = queue::JobQueue::open(rp);
   if (!results) return results.error();
   w->results_ = std::move(*results);

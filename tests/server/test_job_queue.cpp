@@ -133,6 +133,8 @@ TEST(JobQueuePermissions, ASiteMayPublishItsOwnJobsOnlyWithTheShippedAccounts) {
   setenv("HVS_WORKER_PASSWORD", "worker-secret", 1);
   setenv("HVS_SITE_A_PASSWORD", "a-secret", 1);
   setenv("HVS_SITE_B_PASSWORD", "b-secret", 1);
+  setenv("HVS_LEAF_SITE_A_PASSWORD", "leaf-secret", 1);
+  setenv("HVS_NATS_LEAF_PORT", std::to_string(free_port()).c_str(), 1);
   {
     NatsServer server(free_port(), store, std::string(HVS_SOURCE_DIR) + "/deploy/nats/hub.conf");
     JobQueueParams p;

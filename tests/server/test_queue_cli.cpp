@@ -239,6 +239,8 @@ TEST(QueueCliAccounts, ASiteCannotPublishAsAnotherSiteWithTheShippedAccounts) {
   setenv("HVS_WORKER_PASSWORD", "worker-secret", 1);
   setenv("HVS_SITE_A_PASSWORD", "a-secret", 1);
   setenv("HVS_SITE_B_PASSWORD", "b-secret", 1);
+  setenv("HVS_LEAF_SITE_A_PASSWORD", "leaf-secret", 1);
+  setenv("HVS_NATS_LEAF_PORT", std::to_string(free_port()).c_str(), 1);
   std::ofstream(dir / "a.pw") << "a-secret\n";
   std::ofstream(dir / "worker.pw") << "worker-secret\n";
   {
@@ -249,16 +251,67 @@ TEST(QueueCliAccounts, ASiteCannotPublishAsAnotherSiteWithTheShippedAccounts) {
     ASSERT_TRUE(eventually([&] { return worker.log().find("pulling jobs") != std::string::npos; }, 60)) << worker.log();
     const std::string common = " site --nats " + nats.url() + " --user site-a --password-file " +
                                (dir / "a.pw").string() + " --dataset " + kDataset + " --hypotheses " + kHypotheses +
-                               " --scene 1 --no-progress --timeout-s 1 --out " + (dir / "out.csv").string();
-    const CliRun as_b = run_cli(common + " --site site-b");
+                               " --scene 1 --no-progress --out " + (dir / "out.csv").string();
+    const CliRun as_b = run_cli(common + " --site site-b --timeout-s 1");
     EXPECT_EQ(as_b.code, 2) << as_b.output;
     EXPECT_THAT(as_b.output, HasSubstr("permission denied"));
     EXPECT_THAT(as_b.output, HasSubstr("hvs.jobs.site-b"));
     // Its own site: published, verified, and its results read through its own consumer and inbox only.
-    const CliRun as_a = run_cli(common + " --site site-a");
+    const CliRun as_a = run_cli(common + " --site site-a --timeout-s 60");
     EXPECT_EQ(as_a.code, 0) << as_a.output << worker.log();
     EXPECT_THAT(as_a.output, HasSubstr("1 published"));
     EXPECT_THAT(as_a.output, HasSubstr("1 of 1 image(s) answered (0 with an error)"));
+  }
+  fs::remove_all(dir);
+}
+
+TEST(QueueCliEdge, ALeafNodeSiteStoresFramesWhileTheHubIsDownAndGetsEveryResultBack) {
+  // The shipped hub and leaf-node configurations, with their secrets, stores and ports from the environment.
+  const fs::path dir = temp_dir("queue_cli_edge");
+  fs::create_directories(dir / "hub");
+  fs::create_directories(dir / "leaf");
+  const int hub_port = free_port(), leaf_port = free_port(), leafnode_port = free_port();
+  setenv("HVS_NATS_STORE", (dir / "hub").c_str(), 1);
+  setenv("HVS_EDGE_STORE", (dir / "leaf").c_str(), 1);
+  setenv("HVS_WORKER_PASSWORD", "worker-secret", 1);
+  setenv("HVS_SITE_A_PASSWORD", "a-secret", 1);
+  setenv("HVS_SITE_B_PASSWORD", "b-secret", 1);
+  setenv("HVS_LEAF_SITE_A_PASSWORD", "leaf-secret", 1);
+  setenv("HVS_NATS_LEAF_PORT", std::to_string(leafnode_port).c_str(), 1);
+  setenv("HVS_HUB_LEAF_URL", ("nats-leaf://leaf-site-a:leaf-secret@127.0.0.1:" + std::to_string(leafnode_port)).c_str(), 1);
+  std::ofstream(dir / "worker.pw") << "worker-secret\n";
+  const std::string deploy = std::string(HVS_SOURCE_DIR) + "/deploy/nats/";
+  {
+    NatsServer hub(hub_port, dir / "hub", deploy + "hub.conf");
+    NatsServer leaf(leaf_port, dir / "leaf", deploy + "leaf-site.conf");
+    BackgroundProcess worker(std::string(HVS_CLI) + " worker --nats " + hub.url() + " --user worker --password-file " +
+                                 (dir / "worker.pw").string() + " --models " + kDataset +
+                                 "/models --backend cpu --edge-site site-a",
+                             dir / "worker.log");
+    ASSERT_TRUE(eventually([&] { return worker.log().find("pulling jobs") != std::string::npos; }, 60)) << worker.log();
+    const CliRun one = run_cli("verify --dataset " + kDataset + " --hypotheses " + kHypotheses + " --scene 1 --out " +
+                               (dir / "one.csv").string() + " --backend cpu --no-progress");
+    ASSERT_EQ(one.code, 0) << one.output;
+    const auto one_rows = rows_of(dir / "one.csv");  // the header and scene 1's accepted rows
+    ASSERT_GT(one_rows.size(), 1u);
+
+    hub.stop(SIGTERM);  // the hub is away: the leaf keeps the site's frames
+    const std::string site = std::string(" site --nats ") + leaf.url() + " --site site-a --hub-domain hub --dataset " +
+                             kDataset + " --hypotheses " + kHypotheses + " --scene 1 --repeat 20 --no-progress --out " +
+                             (dir / "edge.csv").string();
+    const CliRun away = run_cli(site + " --timeout-s 3");
+    EXPECT_EQ(away.code, 3) << away.output;
+    EXPECT_THAT(away.output, HasSubstr("20 job(s): 20 published"));
+    EXPECT_THAT(away.output, HasSubstr("20 still outstanding"));
+
+    hub.start();  // the link returns: the hub sources the leaf's stream, the worker verifies
+    const CliRun back = run_cli(site + " --timeout-s 120");
+    ASSERT_EQ(back.code, 0) << back.output << worker.log();
+    EXPECT_THAT(back.output, HasSubstr("0 published, 20 queued before"));
+    EXPECT_THAT(back.output, HasSubstr("20 of 20 image(s) answered (0 with an error)"));
+    const auto rows = rows_of(dir / "edge.csv");
+    ASSERT_EQ(rows.size(), 1 + 20 * (one_rows.size() - 1));
+    for (size_t i = 1; i < rows.size(); ++i) EXPECT_EQ(rows[i], one_rows[1 + (i - 1) % (one_rows.size() - 1)]);
   }
   fs::remove_all(dir);
 }
