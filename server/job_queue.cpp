@@ -104,6 +104,7 @@ struct JobQueue::Impl {
   jsCtx* js = nullptr;
   jsOptions options;
   natsSubscription* pull = nullptr;  // made by the first fetch: a publisher never subscribes
+  int max_deliver = -1;              // the consumer's setting (an existing consumer's own, not the params')
   ~Impl() {
     natsSubscription_Destroy(pull);
     jsCtx_Destroy(js);
@@ -129,11 +130,13 @@ void on_async_error(natsConnection* nc, natsSubscription*, natsStatus err, void*
 namespace {
 
 /// The durable consumer `durable` of the stream, made when missing (an existing one is kept as it is).
-Status make_consumer(JobQueue::Impl& impl, const std::string& durable, const std::string& filter, int max_deliver) {
+Status make_consumer(JobQueue::Impl& impl, const std::string& durable, const std::string& filter, int max_deliver,
+                     int* actual_max_deliver = nullptr) {
   const JobQueueParams& p = impl.params;
   jsErrCode jerr = static_cast<jsErrCode>(0);
   jsConsumerInfo* ci = nullptr;
   natsStatus s = js_GetConsumerInfo(&ci, impl.js, p.stream.c_str(), durable.c_str(), nullptr, &jerr);
+  if (actual_max_deliver) *actual_max_deliver = s == NATS_OK && ci->Config ? static_cast<int>(ci->Config->MaxDeliver) : max_deliver;
   jsConsumerInfo_Destroy(ci);
   if (s == NATS_NOT_FOUND) {
     jsConsumerConfig cc;
@@ -251,7 +254,8 @@ Result<std::unique_ptr<JobQueue>> JobQueue::open(const JobQueueParams& p) {
   if (s != NATS_OK) return nats_error("queue: stream " + p.stream, s, jerr);
   if (!p.durable.empty()) {
     const std::string filter = p.filter_subject;
-    if (Status st = make_consumer(*impl, p.durable, filter, p.max_deliver); !st) return st.error();
+    if (Status st = make_consumer(*impl, p.durable, filter, p.max_deliver, &impl->max_deliver); !st)
+      return st.error();
   }
   return std::unique_ptr<JobQueue>(new JobQueue(std::move(impl)));
 }
@@ -359,6 +363,8 @@ Status JobQueue::ensure_consumer(const std::string& durable, const std::string& 
                  ErrorCode::InvalidArgument};
   return make_consumer(*impl_, durable, filter_subject, -1);
 }
+
+int JobQueue::max_deliver() const { return impl_->max_deliver; }
 
 int64_t JobQueue::max_payload() const { return natsConnection_GetMaxPayload(impl_->connection); }
 

@@ -116,6 +116,9 @@ class JobQueue {
   /// acknowledged: a site's results are never dropped). Workers make a site's results consumer with this
   /// before its first result, so a site reads from a consumer it cannot reconfigure.
   Status ensure_consumer(const std::string& durable, const std::string& filter_subject);
+  /// The consumer's deliveries at most, as the server has it (an existing consumer keeps its own setting,
+  /// whatever the params say); -1 = unlimited or no consumer.
+  int max_deliver() const;
   /// The largest message the server takes [bytes] (its max_payload).
   int64_t max_payload() const;
 

@@ -114,18 +114,18 @@ void QueueWorker::run(queue::JobQueue& jobs) {
     }
     backoff_s = 0.1;
     last_error.clear();
-    for (queue::Job& job : *got) handle(job);
+    for (queue::Job& job : *got) handle(job, jobs);
   }
 }
 
-void QueueWorker::handle(queue::Job& job) {
+void QueueWorker::handle(queue::Job& job, const queue::JobQueue& jobs) {
   const auto t0 = Clock::now();
   ++in_flight_;
   in_flight_gauge_->inc();
   if (job.delivered() > 1) redelivered_->inc();
   const std::string site = site_of_subject(job.subject());
   v1::QueueResult res;
-  answer(job, site, res);
+  answer(job, site, jobs, res);
   res.set_site(site);
   res.set_worker(params_.name);
   res.set_deliveries(static_cast<uint32_t>(job.delivered()));
@@ -150,7 +150,7 @@ void QueueWorker::handle(queue::Job& job) {
   --in_flight_;
 }
 
-void QueueWorker::answer(queue::Job& job, const std::string& site, v1::QueueResult& out) {
+void QueueWorker::answer(queue::Job& job, const std::string& site, const queue::JobQueue& jobs, v1::QueueResult& out) {
   auto fail = [&](grpc::StatusCode code, const std::string& message) {
     out.clear_response();
     out.set_error_code(code);
@@ -166,7 +166,7 @@ void QueueWorker::answer(queue::Job& job, const std::string& site, v1::QueueResu
   if (!valid_site(site)) return fail(grpc::INVALID_ARGUMENT, "the subject " + job.subject() + " names no site");
   if (!qj.site().empty() && qj.site() != site)
     return fail(grpc::PERMISSION_DENIED, "the job names site " + qj.site() + " but was published on " + job.subject());
-  const int max_deliver = params_.jobs.max_deliver;
+  const int max_deliver = jobs.max_deliver();  // the consumer's, which may predate this worker
   if (max_deliver > 1 && job.delivered() >= static_cast<uint64_t>(max_deliver)) {
     abandoned_->inc();
     return fail(grpc::ABORTED, "delivered " + std::to_string(job.delivered()) +

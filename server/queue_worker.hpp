@@ -8,7 +8,7 @@
 //
 // What a job cannot be (not a QueueJob, a site name that is not its subject's, an undecodable frame, a model
 // the worker lacks) is answered with an error result and acknowledged: it is never redelivered. A job on its
-// last delivery (JobQueueParams::max_deliver) is not run again but answered with ABORTED, so a job that kills
+// last delivery (the consumer's max_deliver) is not run again but answered with ABORTED, so a job that kills
 // its workers ends as a reported error, not silently.
 #include <atomic>
 #include <memory>
@@ -61,9 +61,9 @@ class QueueWorker {
  private:
   QueueWorker(const QueueWorkerParams& params, ModelStore& store, Scheduler& scheduler, MetricsRegistry& metrics);
   void run(queue::JobQueue& jobs);
-  void handle(queue::Job& job);
+  void handle(queue::Job& job, const queue::JobQueue& jobs);
   /// The result of one job, ready to publish (error_code set on failure).
-  void answer(queue::Job& job, const std::string& site, v1::QueueResult& out);
+  void answer(queue::Job& job, const std::string& site, const queue::JobQueue& jobs, v1::QueueResult& out);
   /// Publishes on the site's results subject (its consumer made first), retrying while the server is away.
   Status publish_result(const std::string& site, const std::string& id, const std::string& bytes);
 

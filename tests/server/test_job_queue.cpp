@@ -19,6 +19,8 @@
 #include <string>
 #include <thread>
 
+#include "hvs/v1/messages.pb.h"
+#include "server/convert.hpp"
 #include "server/job_queue.hpp"
 #include "tests/support/nats_server.hpp"
 
@@ -106,6 +108,54 @@ TEST_F(JobQueueOnNats, AJobLeftUnansweredIsRedeliveredAfterAckWaitToAnotherWorke
   EXPECT_EQ(later->front().msg_id(), "site-a/1/0/h");
   EXPECT_EQ(later->front().delivered(), 2u);
   EXPECT_TRUE(later->front().ack().ok());
+}
+
+TEST_F(JobQueueOnNats, A1080pRgbdFrameGoesThroughAndAnOversizedOneIsAClearError) {
+  // A 1920 x 1080 frame as hvs site sends it: raw float depth and PNG colour, here noise that PNG cannot shrink
+  // (the worst case, about 14 MB), with one hypothesis.
+  Frame f;
+  f.camera = {1400, 1400, 959.5, 539.5, 1920, 1080};
+  f.depth = DepthImage(1920, 1080);
+  f.color = ColorImage(1920, 1080);
+  uint32_t seed = 12345;
+  for (size_t i = 0; i < f.depth.data.size(); ++i) {
+    seed = seed * 1664525u + 1013904223u;
+    f.depth.data[i] = 0.5f + static_cast<float>(seed >> 8) * 1e-8f;
+    f.color.data[i] = {static_cast<uint8_t>(seed >> 24), static_cast<uint8_t>(seed >> 16), static_cast<uint8_t>(seed >> 8)};
+  }
+  v1::QueueJob job;
+  job.set_job_id("site-a/1/0/big");
+  ASSERT_TRUE(server::to_proto(f, "big", server::FrameEncoding{}, job.mutable_verify()->mutable_frame()).ok());
+  Hypothesis h;
+  h.model_id = 1;
+  h.T_cam_model.t = {0, 0, 0.6};
+  server::to_proto(h, "line_2", job.mutable_verify()->add_detections());
+  std::string bytes;
+  job.SerializeToString(&bytes);
+  ASSERT_GT(bytes.size(), 12u << 20);
+  auto q = JobQueue::open(params());
+  ASSERT_TRUE(q.ok()) << q.message();
+  EXPECT_EQ((*q)->max_payload(), 32 << 20);  // what deploy/nats/hub.conf sets (the tests' server too)
+  auto p = (*q)->publish("hvs.jobs.site-a", bytes, job.job_id());
+  ASSERT_TRUE(p.ok()) << p.message();
+  auto got = (*q)->fetch(1, 5);
+  ASSERT_TRUE(got.ok()) << got.message();
+  ASSERT_EQ(got->size(), 1u);
+  v1::QueueJob back;
+  ASSERT_TRUE(back.ParseFromString(got->front().data()));
+  auto in = server::verify_input_of(back.verify(), server::RequestLimits{});
+  ASSERT_TRUE(in.ok()) << in.problem().text();
+  EXPECT_EQ(in->frame.depth.width, 1920);
+  EXPECT_EQ(in->frame.color.height, 1080);
+  EXPECT_EQ(in->frame.depth.data, f.depth.data);
+  EXPECT_EQ(in->frame.color.data[777].r, f.color.data[777].r);
+  EXPECT_TRUE(got->front().ack().ok());
+  // Above the server's limit: refused before sending, naming both sizes.
+  auto big = (*q)->publish("hvs.jobs.site-a", std::string(40u << 20, 'x'), "site-a/1/1/huge");
+  ASSERT_FALSE(big.ok());
+  EXPECT_EQ(big.error().code, ErrorCode::ResourceExhausted);
+  EXPECT_THAT(big.message(), HasSubstr("41943040 bytes but the server takes at most 33554432"));
+  EXPECT_EQ((*q)->pending().value(), 0u);
 }
 
 TEST_F(JobQueueOnNats, JobsSurviveTheServerKilledAndRestartedOnItsStore) {

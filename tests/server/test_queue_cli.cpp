@@ -11,6 +11,7 @@
 #include <string>
 #include <thread>
 
+#include "server/job_queue.hpp"
 #include "tests/support/cli.hpp"
 #include "tests/support/nats_server.hpp"
 
@@ -231,6 +232,30 @@ TEST_F(QueueCli, PoisonJobsAreAnsweredWithAnErrorAndAcknowledged) {
   EXPECT_THAT(r.output, HasSubstr("unknown model"));
   EXPECT_EQ(metric(w.metrics(), "hvs_worker_jobs_total{outcome=\"failed\"}"), 1);
   EXPECT_EQ(metric(w.metrics(), "hvs_worker_jobs_redelivered_total"), 0);
+}
+
+TEST_F(QueueCli, AJobOnItsLastDeliveryIsAnsweredAbortedNotRunAgain) {
+  // The consumer allows 2 deliveries with a 1 s ack wait; the site's one job is taken once by a "worker" that
+  // dies with it (fetched, never answered).
+  queue::JobQueueParams p;
+  p.url = nats->url();
+  p.ack_wait_s = 1;
+  p.max_deliver = 2;
+  auto dying = queue::JobQueue::open(p);
+  ASSERT_TRUE(dying.ok()) << dying.message();
+  const CliRun first = run_cli(site_args("verify.csv", true, "--scene 1 --timeout-s 1"));
+  ASSERT_EQ(first.code, 3) << first.output;
+  {
+    auto taken = (*dying)->fetch(1, 5);
+    ASSERT_TRUE(taken.ok()) << taken.message();
+    ASSERT_EQ(taken->size(), 1u);
+  }  // dropped unanswered: redelivered after 1 s, for the last time
+  Worker w = start_worker("worker");
+  const CliRun second = run_cli(site_args("verify.csv", true, "--scene 1 --timeout-s 60"));
+  EXPECT_EQ(second.code, 1) << second.output;
+  EXPECT_THAT(second.output, HasSubstr("scene 1 image 0: error 10: delivered 2 times without an answer (max_deliver)"));
+  EXPECT_EQ(metric(w.metrics(), "hvs_worker_jobs_max_deliver_total"), 1);
+  EXPECT_EQ(metric(w.metrics(), "hvs_worker_jobs_redelivered_total"), 1);
 }
 
 TEST(QueueCliAccounts, ASiteCannotPublishAsAnotherSiteWithTheShippedAccounts) {
