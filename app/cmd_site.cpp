@@ -11,7 +11,9 @@
 #include <fcntl.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <chrono>
+#include <cmath>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
@@ -194,10 +196,13 @@ int run_site(const SiteCommandArgs& a) {
   auto jq = queue::JobQueue::open(jp);
   if (!jq) return fail(jq.message());
   int published = 0, already = 0;
+  std::map<std::string, Clock::time_point> sent;  // job id -> when this run published it (latency)
+  std::vector<double> latency_s, worker_s;
   {
     Progress bar("publish", static_cast<long>(jobs->size() - results.size()), a.progress);
     for (const SiteJob& j : *jobs) {
       if (results.count(j.id)) continue;
+      sent[j.id] = Clock::now();
       auto p = (*jq)->publish(subject, j.bytes, j.id);
       bar.tick();
       if (!p) {
@@ -250,6 +255,9 @@ int run_site(const SiteCommandArgs& a) {
           if (wanted.count(r.job_id())) {
             bar.tick();
             last = Clock::now();
+            if (auto t = sent.find(r.job_id()); t != sent.end())
+              latency_s.push_back(std::chrono::duration<double>(last - t->second).count());
+            worker_s.push_back(r.seconds());
           }
           results[r.job_id()] = r;
         }
@@ -290,6 +298,15 @@ int run_site(const SiteCommandArgs& a) {
                answered, wanted.size(), failed, rows.size(),
                outstanding ? (", " + std::to_string(outstanding) + " still outstanding: run again to collect them").c_str()
                            : "");
+  auto quantile = [](std::vector<double> v, double q) {
+    std::sort(v.begin(), v.end());
+    return v[static_cast<size_t>(std::min<double>(v.size() - 1, std::floor(q * static_cast<double>(v.size()))))];
+  };
+  if (!latency_s.empty())
+    std::fprintf(stderr, "hvs site %s: latency from publish to result p50 %.3f s, p99 %.3f s; in the worker p50 %.3f s, "
+                 "p99 %.3f s (%zu frame(s))\n",
+                 a.site.c_str(), quantile(latency_s, 0.5), quantile(latency_s, 0.99), quantile(worker_s, 0.5),
+                 quantile(worker_s, 0.99), latency_s.size());
   if (outstanding) return 3;
   return failed || problems ? 1 : 0;
 }

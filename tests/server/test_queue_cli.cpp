@@ -177,6 +177,25 @@ TEST_F(QueueCli, AWorkerKilledWithAJobInFlightLosesNothingAndDuplicatesNothing) 
   EXPECT_GE(metric(b.metrics(), "hvs_worker_jobs_redelivered_total"), 1) << b.metrics();
 }
 
+TEST_F(QueueCli, SigtermDrainsAWorkerItsJobInFlightIsAnsweredNotRedelivered) {
+  const auto expected = batch_rows(true);
+  Worker a = start_worker("worker-a", "--ack-wait-s 2");
+  BackgroundProcess site(std::string(HVS_CLI) + site_args("verify.csv", true, "--timeout-s 120"), dir / "site.log");
+  ASSERT_TRUE(eventually(
+      [&] {
+        const std::string m = a.metrics();
+        return metric(m, "hvs_worker_jobs_total{outcome=\"done\"}") >= 2 && metric(m, "hvs_worker_in_flight") == 1;
+      },
+      120))
+      << a.process->log();
+  EXPECT_EQ(a.process->stop(SIGTERM), 0) << a.process->log();  // finishes, publishes and acks its job first
+  EXPECT_THAT(a.process->log(), HasSubstr("draining (1 job(s) in flight)"));
+  Worker b = start_worker("worker-b");
+  ASSERT_EQ(site.wait(180), 0) << site.log() << b.process->log();
+  EXPECT_EQ(rows_of(dir / "verify.csv"), expected);
+  EXPECT_EQ(metric(b.metrics(), "hvs_worker_jobs_redelivered_total"), 0);  // nothing was left unanswered
+}
+
 TEST_F(QueueCli, NatsKilledAndRestartedOnItsStoreMidRunLosesNothing) {
   const auto expected = batch_rows(true);
   Worker w = start_worker("worker", "--ack-wait-s 5");
