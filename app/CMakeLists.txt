@@ -1,7 +1,7 @@
 # app/: the `hvs` command line only -- main, one file per command, the progress bar. The work is pipeline/'s
 # (and server/'s for `hvs serve` / `hvs client`).
 add_executable(hvs main.cpp cmd_render.cpp cmd_verify.cpp cmd_recognize.cpp cmd_synth.cpp cmd_serve.cpp cmd_client.cpp
-  cmd_worker.cpp cmd_site.cpp dataset_requests.cpp progress.cpp synth.cpp)
+  cmd_worker.cpp cmd_site.cpp command_util.cpp dataset_requests.cpp progress.cpp synth.cpp)
 target_include_directories(hvs PRIVATE ${PROJECT_SOURCE_DIR})
 # `hvs --version`: the project's version and the commit the build was configured at.
 execute_process(COMMAND git rev-parse --short HEAD WORKING_DIRECTORY ${PROJECT_SOURCE_DIR}

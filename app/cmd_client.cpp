@@ -16,7 +16,7 @@
 #include "core/loader_util.hpp"
 #include "server/client.hpp"
 #include "app/dataset_requests.hpp"
-#include "app/commands.hpp"
+#include "app/command_util.hpp"
 #include "server/convert.hpp"
 #include "server/model_store.hpp"
 #include "pipeline/dataset_models.hpp"
@@ -52,12 +52,9 @@ Result<ChannelOptions> channel_options(const ClientCommandArgs& a) {
   ChannelOptions o;
   o.target = a.server;
   if (!a.token_file.empty()) {
-    auto t = read_file(a.token_file, "--token-file");
+    auto t = first_line_of(a.token_file, "--token-file");
     if (!t) return t.error();
-    std::string s = t->substr(0, t->find('\n'));
-    while (!s.empty() && (s.back() == '\r' || s.back() == ' ' || s.back() == '\t')) s.pop_back();
-    if (s.empty()) return Error{"--token-file " + a.token_file + ": the first line (the token) is empty"};
-    o.token = s;
+    o.token = *t;
   }
   if (!a.tls_ca.empty()) {
     auto ca = read_file(a.tls_ca, "--tls-ca");

@@ -14,7 +14,7 @@
 #include <thread>
 
 #include "core/loader_util.hpp"
-#include "app/commands.hpp"
+#include "app/command_util.hpp"
 #include "server/http_server.hpp"
 #include "hvs/v1/verifier.pb.h"
 #include "pipeline/params_json.hpp"
@@ -25,19 +25,10 @@ namespace hvs::app {
 using namespace hvs::server;
 namespace {
 
-Result<std::string> read_text(const std::string& path, const char* what) {
+Result<std::string> read_text_file(const std::string& path, const char* what) {
   auto bytes = detail::read_file_bytes(path);
   if (!bytes) return Error{std::string(what) + " " + bytes.message()};
   return bytes;
-}
-
-Result<std::string> read_token(const std::string& path) {
-  auto t = read_text(path, "--token-file");
-  if (!t) return t;
-  std::string s = t->substr(0, t->find('\n'));
-  while (!s.empty() && (s.back() == '\r' || s.back() == ' ' || s.back() == '\t')) s.pop_back();
-  if (s.empty()) return Error{"--token-file " + path + ": the first line (the token) is empty"};
-  return s;
 }
 
 constexpr const char* kServiceName = "hvs.v1.HypothesisVerifier";
@@ -59,33 +50,28 @@ int run_serve(const ServeCommandArgs& a) {
     return 2;
   };
   // SIGTERM / SIGINT are taken by sigtimedwait below: block them before any thread starts (threads inherit).
-  sigset_t sigs;
-  sigemptyset(&sigs);
-  sigaddset(&sigs, SIGTERM);
-  sigaddset(&sigs, SIGINT);
-  pthread_sigmask(SIG_BLOCK, &sigs, nullptr);
-  signal(SIGPIPE, SIG_IGN);
+  sigset_t sigs = block_stop_signals();
 
   ServiceParams sp;
   sp.limits.max_hypotheses = a.max_hypotheses;
   sp.limits.max_pixels = a.max_pixels;
   if (a.max_hypotheses < 1 || a.max_pixels < 1) return fail("--max-hypotheses and --max-pixels must be >= 1");
   if (!a.token_file.empty()) {
-    auto t = read_token(a.token_file);
+    auto t = first_line_of(a.token_file, "--token-file");
     if (!t) return fail(t.message());
     sp.token = *t;
   }
   std::shared_ptr<grpc::ServerCredentials> creds;
   if (!a.tls_cert.empty() || !a.tls_key.empty()) {
     if (a.tls_cert.empty() || a.tls_key.empty()) return fail("--tls-cert and --tls-key go together");
-    auto cert = read_text(a.tls_cert, "--tls-cert");
+    auto cert = read_text_file(a.tls_cert, "--tls-cert");
     if (!cert) return fail(cert.message());
-    auto key = read_text(a.tls_key, "--tls-key");
+    auto key = read_text_file(a.tls_key, "--tls-key");
     if (!key) return fail(key.message());
     grpc::SslServerCredentialsOptions o;
     o.pem_key_cert_pairs.push_back({*key, *cert});
     if (!a.tls_client_ca.empty()) {
-      auto ca = read_text(a.tls_client_ca, "--tls-client-ca");
+      auto ca = read_text_file(a.tls_client_ca, "--tls-client-ca");
       if (!ca) return fail(ca.message());
       o.pem_root_certs = *ca;
       o.client_certificate_request = GRPC_SSL_REQUEST_AND_REQUIRE_CLIENT_CERTIFICATE_AND_VERIFY;

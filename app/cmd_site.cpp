@@ -21,19 +21,18 @@
 #include <sstream>
 #include <thread>
 
-#include "app/commands.hpp"
+#include "app/command_util.hpp"
 #include "app/dataset_requests.hpp"
 #include "app/progress.hpp"
 #include "core/loader_util.hpp"
 #include "pipeline/dataset_models.hpp"
 #include "server/job_queue.hpp"
 #include "server/model_store.hpp"
+#include "server/queue_worker.hpp"
 
 namespace fs = std::filesystem;
 
 namespace hvs::app {
-
-Status queue_credentials(const QueueCommandArgs& a, queue::JobQueueParams& p);  // app/cmd_worker.cpp
 
 namespace {
 
@@ -45,13 +44,6 @@ struct SiteJob {
   std::string file;   ///< its result's name in the journal
   std::string bytes;  ///< the serialized QueueJob
 };
-
-bool valid_site(const std::string& s) {
-  if (s.empty() || s.size() > 64) return false;
-  for (char c : s)
-    if (!(std::isalnum(static_cast<unsigned char>(c)) || c == '-' || c == '_')) return false;
-  return true;
-}
 
 /// Writes `bytes` to `path` so that it is complete or absent after a crash (temporary file, fsync, rename).
 Status write_durably(const fs::path& path, const std::string& bytes) {
@@ -150,7 +142,7 @@ int run_site(const SiteCommandArgs& a) {
     std::fprintf(stderr, "hvs site: %s\n", m.c_str());
     return 2;
   };
-  if (!valid_site(a.site)) return fail("--site " + a.site + ": a name of letters, digits, '-' and '_' (at most 64)");
+  if (!server::valid_site_name(a.site)) return fail("--site " + a.site + ": a name of letters, digits, '-' and '_' (at most 64)");
   if (!(a.timeout_s > 0)) return fail("--timeout-s must be > 0");
   auto ds = open_bop_dataset(a.dataset);
   if (!ds) return fail(ds.message());

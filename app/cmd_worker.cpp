@@ -7,8 +7,7 @@
 #include <cstdio>
 #include <fstream>
 
-#include "app/commands.hpp"
-#include "core/loader_util.hpp"
+#include "app/command_util.hpp"
 #include "pipeline/params_json.hpp"
 #include "server/http_server.hpp"
 #include "server/queue_worker.hpp"
@@ -16,46 +15,13 @@
 namespace hvs::app {
 using namespace hvs::server;
 
-Result<std::string> first_line_of(const std::string& path, const char* what) {
-  auto bytes = detail::read_file_bytes(path);
-  if (!bytes) return Error{std::string(what) + " " + bytes.message()};
-  std::string s = bytes->substr(0, bytes->find('\n'));
-  while (!s.empty() && (s.back() == '\r' || s.back() == ' ' || s.back() == '\t')) s.pop_back();
-  if (s.empty()) return Error{std::string(what) + " " + path + ": the first line is empty"};
-  return s;
-}
-
-Status queue_credentials(const QueueCommandArgs& a, queue::JobQueueParams& p) {
-  p.url = a.nats;
-  p.creds_file = a.creds;
-  p.tls_ca = a.tls_ca;
-  p.user = a.user;
-  if (!a.token_file.empty()) {
-    auto t = first_line_of(a.token_file, "--token-file");
-    if (!t) return t.error();
-    p.token = *t;
-  }
-  if (!a.password_file.empty()) {
-    if (a.user.empty()) return Error{"--password-file needs --user"};
-    auto pw = first_line_of(a.password_file, "--password-file");
-    if (!pw) return pw.error();
-    p.password = *pw;
-  }
-  return {};
-}
-
 int run_worker(const WorkerCommandArgs& a) {
   mallopt(M_ARENA_MAX, 1);  // as `hvs serve` (app/cmd_serve.cpp): resident memory stays flat over many threads
   auto fail = [](const std::string& m) {
     std::fprintf(stderr, "hvs worker: %s\n", m.c_str());
     return 2;
   };
-  sigset_t sigs;
-  sigemptyset(&sigs);
-  sigaddset(&sigs, SIGTERM);
-  sigaddset(&sigs, SIGINT);
-  pthread_sigmask(SIG_BLOCK, &sigs, nullptr);
-  signal(SIGPIPE, SIG_IGN);
+  sigset_t sigs = block_stop_signals();
 
   QueueWorkerParams wp;
   if (Status s = queue_credentials(a.queue, wp.jobs); !s) return fail(s.message());

@@ -17,13 +17,6 @@ using Seconds = std::chrono::duration<double>;
 
 double since(Clock::time_point t) { return Seconds(Clock::now() - t).count(); }
 
-bool valid_site(const std::string& s) {
-  if (s.empty() || s.size() > 64) return false;
-  for (char c : s)
-    if (!(std::isalnum(static_cast<unsigned char>(c)) || c == '-' || c == '_')) return false;
-  return true;
-}
-
 std::string default_name() {
   char host[256] = {};
   gethostname(host, sizeof host - 1);
@@ -31,6 +24,13 @@ std::string default_name() {
 }
 
 }  // namespace
+
+bool valid_site_name(const std::string& s) {
+  if (s.empty() || s.size() > 64) return false;
+  for (char c : s)
+    if (!(std::isalnum(static_cast<unsigned char>(c)) || c == '-' || c == '_')) return false;
+  return true;
+}
 
 std::string site_of_subject(const std::string& subject) {
   const size_t dot = subject.rfind('.');
@@ -133,7 +133,7 @@ void QueueWorker::handle(queue::Job& job, const queue::JobQueue& jobs) {
   const std::string id = res.job_id().empty() ? job.msg_id() : res.job_id();
   std::string bytes;
   res.SerializeToString(&bytes);
-  Status st = valid_site(site) ? publish_result(site, id, bytes)
+  Status st = valid_site_name(site) ? publish_result(site, id, bytes)
                                : Status(Error{"the subject " + job.subject() + " names no site"});
   if (st) {
     if (Status a = job.ack(); !a) std::fprintf(stderr, "hvs worker: %s\n", a.message().c_str());
@@ -163,7 +163,7 @@ void QueueWorker::answer(queue::Job& job, const std::string& site, const queue::
   out.set_job_id(qj.job_id().empty() ? job.msg_id() : qj.job_id());
   out.set_scene_id(qj.scene_id());
   out.set_im_id(qj.im_id());
-  if (!valid_site(site)) return fail(grpc::INVALID_ARGUMENT, "the subject " + job.subject() + " names no site");
+  if (!valid_site_name(site)) return fail(grpc::INVALID_ARGUMENT, "the subject " + job.subject() + " names no site");
   if (!qj.site().empty() && qj.site() != site)
     return fail(grpc::PERMISSION_DENIED, "the job names site " + qj.site() + " but was published on " + job.subject());
   const int max_deliver = jobs.max_deliver();  // the consumer's, which may predate this worker

@@ -82,6 +82,9 @@ class QueueWorker {
   Gauge* in_flight_gauge_;
 };
 
+/// A site's name: 1-64 letters, digits, '-' and '_' (one subject token, and the name of its results consumer).
+bool valid_site_name(const std::string& s);
+
 /// "hvs.jobs.site-a" -> "site-a": the last token of a job subject, the site it came from ("" when none).
 std::string site_of_subject(const std::string& subject);
 

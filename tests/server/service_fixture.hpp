@@ -20,6 +20,7 @@
 #include "server/convert.hpp"
 #include "server/model_store.hpp"
 #include "tests/support/cli.hpp"
+#include "tests/support/http.hpp"
 #include "tests/support/server_process.hpp"
 
 namespace hvs::test {
@@ -153,31 +154,5 @@ inline std::vector<std::string> folder_digest(const fs::path& dir) {
   return out;
 }
 
-/// One HTTP GET on loopback `port`: the whole reply (status line, headers, body) until the server closes.
-inline std::string http_get(int port, const std::string& path) {
-  const int fd = socket(AF_INET, SOCK_STREAM, 0);
-  sockaddr_in a{};
-  a.sin_family = AF_INET;
-  a.sin_port = htons(static_cast<uint16_t>(port));
-  inet_pton(AF_INET, "127.0.0.1", &a.sin_addr);
-  if (connect(fd, reinterpret_cast<sockaddr*>(&a), sizeof a) != 0) return close(fd), "";
-  const std::string req = "GET " + path + " HTTP/1.1\r\nHost: x\r\n\r\n";
-  (void)!write(fd, req.data(), req.size());
-  std::string out;
-  char buf[4096];
-  ssize_t n;
-  while ((n = read(fd, buf, sizeof buf)) > 0) out.append(buf, static_cast<size_t>(n));
-  close(fd);
-  return out;
-}
-
-/// The rows of a results CSV without the time column (what must agree between server and batch CLI).
-inline std::vector<std::string> rows_without_time(const fs::path& csv) {
-  std::ifstream in(csv);
-  std::vector<std::string> out;
-  std::string line;
-  while (std::getline(in, line)) out.push_back(line.substr(0, line.rfind(',')));
-  return out;
-}
 
 }  // namespace hvs::test

@@ -13,6 +13,7 @@
 
 #include "server/job_queue.hpp"
 #include "tests/support/cli.hpp"
+#include "tests/support/http.hpp"
 #include "tests/support/nats_server.hpp"
 
 namespace hvs::test {
@@ -24,37 +25,12 @@ const std::string kData = std::string(HVS_SHARED_DATA) + "/hv_synthetic_dev";
 const std::string kDataset = kData + "/dataset";
 const std::string kHypotheses = kData + "/hypotheses.csv";
 
-/// The rows of a results CSV without the time column.
-std::vector<std::string> rows_of(const fs::path& csv) {
-  std::ifstream in(csv);
-  std::vector<std::string> out;
-  for (std::string line; std::getline(in, line);) out.push_back(line.substr(0, line.rfind(',')));
-  return out;
-}
-
 /// One value of a Prometheus exposition (`series` as written, labels included); -1 when absent.
 double metric(const std::string& exposition, const std::string& series) {
   std::istringstream in(exposition);
   for (std::string line; std::getline(in, line);)
     if (line.rfind(series + " ", 0) == 0) return std::atof(line.c_str() + series.size() + 1);
   return -1;
-}
-
-std::string http_get(int port, const std::string& path) {
-  const int fd = socket(AF_INET, SOCK_STREAM, 0);
-  sockaddr_in a{};
-  a.sin_family = AF_INET;
-  a.sin_port = htons(static_cast<uint16_t>(port));
-  a.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
-  if (connect(fd, reinterpret_cast<sockaddr*>(&a), sizeof a) != 0) return close(fd), "";
-  const std::string req = "GET " + path + " HTTP/1.1\r\nHost: x\r\n\r\n";
-  (void)!write(fd, req.data(), req.size());
-  std::string out;
-  char buf[4096];
-  ssize_t n;
-  while ((n = read(fd, buf, sizeof buf)) > 0) out.append(buf, static_cast<size_t>(n));
-  close(fd);
-  return out;
 }
 
 /// A running `hvs worker` with its metrics port.
@@ -104,7 +80,7 @@ struct QueueCli : ::testing::Test {
                                     : "recognize --dataset " + kDataset + " --out " + out.string() +
                                           " --backend cpu --no-progress");
     EXPECT_EQ(r.code, 0) << r.output;
-    return rows_of(out);
+    return rows_without_time(out);
   }
 };
 
@@ -124,7 +100,7 @@ TEST_F(QueueCli, TwoWorkersGiveTheSiteTheRowsOfHvsVerifyAndOfHvsRecognize) {
   const CliRun v = run_cli(site_args("verify.csv", true, "--report " + (dir / "verify.json").string()));
   ASSERT_EQ(v.code, 0) << v.output;
   EXPECT_THAT(v.output, HasSubstr("16 job(s): 16 published"));
-  const auto rows = rows_of(dir / "verify.csv");
+  const auto rows = rows_without_time(dir / "verify.csv");
   EXPECT_EQ(rows, batch_rows(true));
   EXPECT_EQ(rows.size(), 56u);  // the header and the 55 accepted hypotheses
   // Both workers took jobs, and each job was answered once.
@@ -147,12 +123,12 @@ TEST_F(QueueCli, TwoWorkersGiveTheSiteTheRowsOfHvsVerifyAndOfHvsRecognize) {
   const CliRun again = run_cli(site_args("verify.csv", true));
   ASSERT_EQ(again.code, 0) << again.output;
   EXPECT_THAT(again.output, HasSubstr("0 published, 0 queued before, 16 answered before"));
-  EXPECT_EQ(rows_of(dir / "verify.csv"), rows);
+  EXPECT_EQ(rows_without_time(dir / "verify.csv"), rows);
 
   // Without hypotheses: recognition with the before frames, as `hvs recognize`.
   const CliRun r = run_cli(site_args("recognize.csv", false));
   ASSERT_EQ(r.code, 0) << r.output;
-  EXPECT_EQ(rows_of(dir / "recognize.csv"), batch_rows(false));
+  EXPECT_EQ(rows_without_time(dir / "recognize.csv"), batch_rows(false));
   // SIGTERM drains: exit 0.
   EXPECT_EQ(a.process->stop(SIGTERM), 0) << a.process->log();
   EXPECT_THAT(a.process->log(), HasSubstr("drained"));
@@ -173,7 +149,7 @@ TEST_F(QueueCli, AWorkerKilledWithAJobInFlightLosesNothingAndDuplicatesNothing) 
   EXPECT_EQ(a.process->stop(SIGKILL), 128 + SIGKILL);
   Worker b = start_worker("worker-b");
   ASSERT_EQ(site.wait(180), 0) << site.log() << b.process->log();
-  EXPECT_EQ(rows_of(dir / "verify.csv"), expected);  // every image once: 0 lost, 0 duplicated rows
+  EXPECT_EQ(rows_without_time(dir / "verify.csv"), expected);  // every image once: 0 lost, 0 duplicated rows
   EXPECT_GE(metric(b.metrics(), "hvs_worker_jobs_redelivered_total"), 1) << b.metrics();
 }
 
@@ -192,7 +168,7 @@ TEST_F(QueueCli, SigtermDrainsAWorkerItsJobInFlightIsAnsweredNotRedelivered) {
   EXPECT_THAT(a.process->log(), HasSubstr("draining (1 job(s) in flight)"));
   Worker b = start_worker("worker-b");
   ASSERT_EQ(site.wait(180), 0) << site.log() << b.process->log();
-  EXPECT_EQ(rows_of(dir / "verify.csv"), expected);
+  EXPECT_EQ(rows_without_time(dir / "verify.csv"), expected);
   EXPECT_EQ(metric(b.metrics(), "hvs_worker_jobs_redelivered_total"), 0);  // nothing was left unanswered
 }
 
@@ -208,7 +184,7 @@ TEST_F(QueueCli, NatsKilledAndRestartedOnItsStoreMidRunLosesNothing) {
   std::this_thread::sleep_for(std::chrono::milliseconds(500));
   nats->start();
   ASSERT_EQ(site.wait(180), 0) << site.log() << w.process->log();
-  EXPECT_EQ(rows_of(dir / "verify.csv"), expected);
+  EXPECT_EQ(rows_without_time(dir / "verify.csv"), expected);
 }
 
 TEST_F(QueueCli, ASiteThatPublishedWithNoWorkerCollectsEverythingWhenRunAgain) {
@@ -229,7 +205,7 @@ TEST_F(QueueCli, ASiteThatPublishedWithNoWorkerCollectsEverythingWhenRunAgain) {
   const CliRun second = run_cli(site_args("verify.csv", true, "--timeout-s 120"));
   ASSERT_EQ(second.code, 0) << second.output;
   EXPECT_THAT(second.output, HasSubstr("0 published, 16 queued before"));  // nothing published twice
-  EXPECT_EQ(rows_of(dir / "verify.csv"), batch_rows(true));
+  EXPECT_EQ(rows_without_time(dir / "verify.csv"), batch_rows(true));
   EXPECT_EQ(metric(w.metrics(), "hvs_worker_jobs_total{outcome=\"done\"}"), 16);  // nothing run twice
 }
 
@@ -336,7 +312,7 @@ TEST(QueueCliEdge, ALeafNodeSiteStoresFramesWhileTheHubIsDownAndGetsEveryResultB
     const CliRun one = run_cli("verify --dataset " + kDataset + " --hypotheses " + kHypotheses + " --scene 1 --out " +
                                (dir / "one.csv").string() + " --backend cpu --no-progress");
     ASSERT_EQ(one.code, 0) << one.output;
-    const auto one_rows = rows_of(dir / "one.csv");  // the header and scene 1's accepted rows
+    const auto one_rows = rows_without_time(dir / "one.csv");  // the header and scene 1's accepted rows
     ASSERT_GT(one_rows.size(), 1u);
 
     hub.stop(SIGTERM);  // the hub is away: the leaf keeps the site's frames
@@ -353,7 +329,7 @@ TEST(QueueCliEdge, ALeafNodeSiteStoresFramesWhileTheHubIsDownAndGetsEveryResultB
     ASSERT_EQ(back.code, 0) << back.output << worker.log();
     EXPECT_THAT(back.output, HasSubstr("0 published, 20 queued before"));
     EXPECT_THAT(back.output, HasSubstr("20 of 20 image(s) answered (0 with an error)"));
-    const auto rows = rows_of(dir / "edge.csv");
+    const auto rows = rows_without_time(dir / "edge.csv");
     ASSERT_EQ(rows.size(), 1 + 20 * (one_rows.size() - 1));
     for (size_t i = 1; i < rows.size(); ++i) EXPECT_EQ(rows[i], one_rows[1 + (i - 1) % (one_rows.size() - 1)]);
   }

@@ -6,7 +6,9 @@
 #include <array>
 #include <cstdio>
 #include <filesystem>
+#include <fstream>
 #include <string>
+#include <vector>
 
 namespace hvs::test {
 
@@ -37,6 +39,15 @@ inline CliRun run_cli(const std::string& args) { return run_command(std::string(
 /// The Khronos glTF validator on a file (tools/node/validate_gltf.mjs; scripts/setup.sh installs it).
 inline CliRun validate_gltf(const std::string& file) {
   return run_command("node " + std::string(HVS_SOURCE_DIR) + "/tools/node/validate_gltf.mjs '" + file + "'");
+}
+
+/// The rows of a results CSV without the time column (what must agree between server and batch CLI).
+inline std::vector<std::string> rows_without_time(const std::filesystem::path& csv) {
+  std::ifstream in(csv);
+  std::vector<std::string> out;
+  std::string line;
+  while (std::getline(in, line)) out.push_back(line.substr(0, line.rfind(',')));
+  return out;
 }
 
 /// A fresh, empty folder under the system temp dir, unique per process.
