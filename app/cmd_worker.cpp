@@ -83,6 +83,10 @@ int run_worker(const WorkerCommandArgs& a) {
                (*worker)->name().c_str(), a.queue.nats.c_str(), wp.jobs.stream.c_str(), wp.jobs.durable.c_str(),
                a.concurrency, (*store)->current()->models.size(), (*scheduler)->device().c_str(),
                http ? (", metrics on http://" + http->address() + "/metrics").c_str() : "");
+  if ((*worker)->consumer_max_deliver() != a.max_deliver)
+    std::fprintf(stderr, "hvs worker: the consumer %s exists with max_deliver %d, which it keeps (--max-deliver %d "
+                 "and --ack-wait-s apply when the first worker makes it)\n",
+                 wp.jobs.durable.c_str(), (*worker)->consumer_max_deliver(), a.max_deliver);
   std::fflush(stderr);
 
   int sig = 0;

@@ -351,8 +351,8 @@ Result<ColorImage> recognition_overlay(Renderer& renderer, const Frame& frame, c
   std::vector<OverlayItem> items;
   for (size_t k = 0; k < shown.size(); ++k) {
     const HypothesisResult& r = results[shown[k]];
-    items.push_back({&tiles[k], r.hypothesis.model_id, r.index < scores.size() ? scores[r.index] : r.verdict.score,
-                     true, "", r.evidence.sites});
+    const double score = static_cast<size_t>(r.index) < scores.size() ? scores[r.index] : r.verdict.score;
+    items.push_back({&tiles[k], r.hypothesis.model_id, score, true, "", r.evidence.sites});
   }
   return draw_overlay(frame, items, min_site_ncc, segments);
 }

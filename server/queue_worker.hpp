@@ -56,6 +56,8 @@ class QueueWorker {
   /// Waits until every thread has stopped (after drain()).
   void join();
   int in_flight() const { return in_flight_; }
+  /// The jobs consumer's max_deliver as the server has it (it may predate this worker's settings).
+  int consumer_max_deliver() const { return connections_.empty() ? -1 : connections_.front()->max_deliver(); }
   const std::string& name() const { return params_.name; }
 
  private:

@@ -165,7 +165,7 @@ TEST_F(QueueCli, SigtermDrainsAWorkerItsJobInFlightIsAnsweredNotRedelivered) {
       120))
       << a.process->log();
   EXPECT_EQ(a.process->stop(SIGTERM), 0) << a.process->log();  // finishes, publishes and acks its job first
-  EXPECT_THAT(a.process->log(), HasSubstr("draining (1 job(s) in flight)"));
+  EXPECT_THAT(a.process->log(), HasSubstr("drained, exiting"));
   Worker b = start_worker("worker-b");
   ASSERT_EQ(site.wait(180), 0) << site.log() << b.process->log();
   EXPECT_EQ(rows_without_time(dir / "verify.csv"), expected);
@@ -250,6 +250,7 @@ TEST_F(QueueCli, AJobOnItsLastDeliveryIsAnsweredAbortedNotRunAgain) {
   EXPECT_EQ(second.code, 1) << second.output;
   EXPECT_THAT(second.output, HasSubstr("scene 1 image 0: error 10: delivered 2 times without an answer (max_deliver)"));
   EXPECT_EQ(metric(w.metrics(), "hvs_worker_jobs_max_deliver_total"), 1);
+  EXPECT_THAT(w.process->log(), HasSubstr("exists with max_deliver 2, which it keeps"));
   EXPECT_EQ(metric(w.metrics(), "hvs_worker_jobs_redelivered_total"), 1);
 }
 

@@ -71,7 +71,7 @@ INSTANTIATE_TEST_SUITE_P(
                       RecognizeCase{"lmo", std::string(HVS_SHARED_DATA) + "/bop_lmo_sample", 1},
                       RecognizeCase{"ycbv", std::string(HVS_SHARED_DATA) + "/ycbv_sample", 7},
                       RecognizeCase{"milk", std::string(HVS_SHARED_DATA) + "/pcl_milk_bop", 1}),
-    [](const auto& info) { return std::string(info.param.name); });
+    [](const auto& param_info) { return std::string(param_info.param.name); });
 
 /// obj_id + pose of each detection, as text (exact doubles).
 std::vector<std::string> detection_rows(const v1::RecognizeResponse& r) {
