@@ -130,7 +130,8 @@ void QueueWorker::handle(queue::Job& job, const queue::JobQueue& jobs) {
   res.set_worker(params_.name);
   res.set_deliveries(static_cast<uint32_t>(job.delivered()));
   res.set_seconds(since(t0));
-  const std::string id = res.job_id().empty() ? job.msg_id() : res.job_id();
+  if (res.job_id().empty()) res.set_job_id(job.msg_id());  // not a QueueJob: answered under its message id
+  const std::string id = res.job_id();
   std::string bytes;
   res.SerializeToString(&bytes);
   Status st = valid_site_name(site) ? publish_result(site, id, bytes)

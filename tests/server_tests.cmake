@@ -28,7 +28,7 @@ target_compile_definitions(test_faults PRIVATE HVS_CLI="$<TARGET_FILE:hvs>")
 hvs_add_test(test_job_queue SOURCES server/test_job_queue.cpp LIBS GTest::gmock hvs::queue hvs::convert)
 set_tests_properties(${test_job_queue_TESTS} PROPERTIES RUN_SERIAL TRUE)
 # `hvs worker` and `hvs site` processes against real nats-server processes on hv_synthetic_dev (issue 20).
-hvs_add_test(test_queue_cli SOURCES server/test_queue_cli.cpp LIBS GTest::gmock hvs::queue)
+hvs_add_test(test_queue_cli SOURCES server/test_queue_cli.cpp LIBS GTest::gmock hvs::queue hvs::proto_messages)
 add_dependencies(test_queue_cli hvs)
 target_compile_definitions(test_queue_cli PRIVATE HVS_CLI="$<TARGET_FILE:hvs>")
 set_tests_properties(${test_queue_cli_TESTS} PROPERTIES RUN_SERIAL TRUE)

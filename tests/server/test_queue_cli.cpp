@@ -7,10 +7,12 @@
 #include <chrono>
 #include <cstdlib>
 #include <fstream>
+#include <map>
 #include <regex>
 #include <string>
 #include <thread>
 
+#include "hvs/v1/messages.pb.h"
 #include "server/job_queue.hpp"
 #include "tests/support/cli.hpp"
 #include "tests/support/http.hpp"
@@ -226,6 +228,51 @@ TEST_F(QueueCli, PoisonJobsAreAnsweredWithAnErrorAndAcknowledged) {
   EXPECT_THAT(r.output, HasSubstr("scene 1 image 0: error 5: verify.detections"));
   EXPECT_THAT(r.output, HasSubstr("unknown model"));
   EXPECT_EQ(metric(w.metrics(), "hvs_worker_jobs_total{outcome=\"failed\"}"), 1);
+  EXPECT_EQ(metric(w.metrics(), "hvs_worker_jobs_redelivered_total"), 0);
+}
+
+TEST_F(QueueCli, AMessageThatIsNoJobAndAJobNamingAnotherSiteAreAnsweredWithErrors) {
+  Worker w = start_worker("worker");
+  queue::JobQueueParams p;
+  p.url = nats->url();
+  p.role = queue::Role::Site;
+  auto q = queue::JobQueue::open(p);
+  ASSERT_TRUE(q.ok()) << q.message();
+  ASSERT_TRUE((*q)->publish("hvs.jobs.site-a", "not a protobuf \xff\xff\xff", "site-a/junk").ok());
+  v1::QueueJob other;
+  other.set_job_id("site-b/1/0/h");
+  other.set_site("site-b");  // on site A's subject: its result must not go to B
+  other.mutable_recognize();
+  std::string bytes;
+  other.SerializeToString(&bytes);
+  ASSERT_TRUE((*q)->publish("hvs.jobs.site-a", bytes, "site-b/1/0/h").ok());
+  // Both answers land in site A's results, acknowledged once each.
+  queue::JobQueueParams rp = p;
+  rp.stream = "HVS_RESULTS", rp.subjects = "hvs.results.>", rp.durable = "site-a",
+  rp.filter_subject = "hvs.results.site-a";
+  auto results = queue::JobQueue::open(rp);
+  ASSERT_TRUE(results.ok()) << results.message();
+  std::map<std::string, v1::QueueResult> got;
+  ASSERT_TRUE(eventually(
+      [&] {
+        auto r = (*results)->fetch(2, 0.5);
+        if (r.ok())
+          for (queue::Job& m : *r) {
+            v1::QueueResult res;
+            EXPECT_TRUE(res.ParseFromString(m.data()));
+            got[res.job_id()] = res;
+            EXPECT_TRUE(m.ack().ok());
+          }
+        return got.size() == 2;
+      },
+      60))
+      << w.process->log();
+  EXPECT_EQ(got["site-a/junk"].error_code(), 3);
+  EXPECT_THAT(got["site-a/junk"].error_message(), HasSubstr("is not an hvs.v1.QueueJob"));
+  EXPECT_EQ(got["site-b/1/0/h"].error_code(), 7);
+  EXPECT_THAT(got["site-b/1/0/h"].error_message(),
+              HasSubstr("the job names site site-b but was published on hvs.jobs.site-a"));
+  EXPECT_EQ(metric(w.metrics(), "hvs_worker_jobs_total{outcome=\"failed\"}"), 2);
   EXPECT_EQ(metric(w.metrics(), "hvs_worker_jobs_redelivered_total"), 0);
 }
 
