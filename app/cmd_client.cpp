@@ -9,7 +9,6 @@
 #include <fstream>
 #include <map>
 #include <set>
-#include <sstream>
 #include <thread>
 
 #include "core/bop.hpp"
@@ -41,10 +40,7 @@ RequestOptions request_options(const ClientCommandArgs& a) {
   o.depth_png = a.depth_png;
   o.before = a.before;
   o.world_class_id = a.world_class_id;
-  if (!a.models.empty()) {
-    std::stringstream in(a.models);
-    for (std::string item; std::getline(in, item, ',');) o.class_ids.push_back(item);
-  }
+  o.class_ids = comma_list(a.models);
   return o;
 }
 

@@ -18,7 +18,6 @@
 #include <filesystem>
 #include <fstream>
 #include <map>
-#include <sstream>
 #include <thread>
 
 #include "app/command_util.hpp"
@@ -41,7 +40,6 @@ using Clock = std::chrono::steady_clock;
 struct SiteJob {
   int scene_id = 0, im_id = 0;
   std::string id;     ///< the message id: site/scene/image/content hash
-  std::string file;   ///< its result's name in the journal
   std::string bytes;  ///< the serialized QueueJob
 };
 
@@ -74,10 +72,7 @@ Result<std::vector<SiteJob>> build_jobs(const SiteCommandArgs& a, const BopDatas
   RequestOptions o;
   o.depth_png = a.depth_png;
   o.search = a.search;
-  if (!a.models.empty()) {
-    std::stringstream in(a.models);
-    for (std::string item; std::getline(in, item, ',');) o.class_ids.push_back(item);
-  }
+  o.class_ids = comma_list(a.models);
   std::vector<SiteJob> jobs;
   auto add = [&](int scene, int im, v1::QueueJob& qj) {
     qj.set_site(a.site);
@@ -92,7 +87,6 @@ Result<std::vector<SiteJob>> build_jobs(const SiteCommandArgs& a, const BopDatas
       SiteJob j;
       j.scene_id = scene, j.im_id = im;
       j.id = prefix + hash + (a.repeat > 1 ? "/" + std::to_string(rep) : "");
-      j.file = journal_file_of(j.id);
       qj.set_job_id(j.id);
       qj.SerializeToString(&j.bytes);
       jobs.push_back(std::move(j));
@@ -159,7 +153,7 @@ int run_site(const SiteCommandArgs& a) {
   std::map<std::string, const SiteJob*> wanted;
   for (const SiteJob& j : *jobs) wanted[j.id] = &j;
   for (const SiteJob& j : *jobs) {
-    const fs::path p = journal / j.file;
+    const fs::path p = journal / journal_file_of(j.id);
     if (!fs::exists(p)) continue;
     auto bytes = detail::read_file_bytes(p.string());
     v1::QueueResult r;
@@ -241,9 +235,8 @@ int run_site(const SiteCommandArgs& a) {
           (void)m.ack();
           continue;
         }
-        const std::string file = journal_file_of(r.job_id());
         if (!results.count(r.job_id())) {
-          if (Status s = write_durably(journal / file, m.data()); !s) return fail(s.message());  // not acked
+          if (Status s = write_durably(journal / journal_file_of(r.job_id()), m.data()); !s) return fail(s.message());  // not acked
           if (wanted.count(r.job_id())) {
             bar.tick();
             last = Clock::now();

@@ -4,6 +4,7 @@
 
 #include <cstdio>
 #include <map>
+#include <sstream>
 
 #include "pipeline/dataset_models.hpp"
 #include "server/convert.hpp"
@@ -33,6 +34,13 @@ Result<std::vector<ImageJob>> image_jobs(const std::string& path, int scene, int
   std::vector<ImageJob> out;
   for (auto& [k, j] : images) out.push_back(std::move(j));
   if (out.empty()) return Error{path + ": no usable hypotheses for the images asked for"};
+  return out;
+}
+
+std::vector<std::string> comma_list(const std::string& text) {
+  std::vector<std::string> out;
+  std::stringstream in(text);
+  for (std::string item; std::getline(in, item, ',');) out.push_back(item);
   return out;
 }
 

@@ -34,6 +34,9 @@ struct RequestOptions {
   std::vector<std::string> class_ids;  ///< recognize: only these models; empty = all
 };
 
+/// "1,3" -> {"1", "3"} (the --models flags); "" -> {}.
+std::vector<std::string> comma_list(const std::string& text);
+
 /// "000001_000003": the frame and request id of an image.
 std::string image_frame_id(int scene_id, int im_id);
 

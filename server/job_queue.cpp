@@ -30,16 +30,16 @@ Error nats_error(const std::string& what, natsStatus s, jsErrCode jerr = static_
 Status JobQueueParams::validate() const {
   auto bad = [](const std::string& m) { return Error{"queue: " + m, ErrorCode::InvalidArgument}; };
   if (url.empty()) return bad("url is empty");
-  if (stream.empty() || stream.find_first_of(" .*>") != std::string::npos)
+  auto is_name = [](const std::string& s) { return !s.empty() && s.find_first_of(" .*>") == std::string::npos; };
+  if (!is_name(stream))
     return bad("stream must be a name without spaces, '.', '*' or '>' (got \"" + stream + "\")");
   if (subjects.empty()) return bad("subjects is empty");
-  if ((durable.empty() && role == Role::Site) || durable.find_first_of(" .*>") != std::string::npos)
+  if (!(is_name(durable) || (durable.empty() && role == Role::Worker)))
     return bad("durable must be a name without spaces, '.', '*' or '>' (got \"" + durable + "\")");
   if (!(ack_wait_s >= 0.1) || !std::isfinite(ack_wait_s)) return bad("ack_wait_s must be >= 0.1");
   if (max_deliver < 1) return bad("max_deliver must be >= 1 (got " + std::to_string(max_deliver) + ")");
   if (!(duplicate_window_s >= 1) || !std::isfinite(duplicate_window_s)) return bad("duplicate_window_s must be >= 1");
   if (max_bytes < (int64_t{1} << 20)) return bad("max_bytes must be >= 1 MiB");
-  auto is_name = [](const std::string& s) { return !s.empty() && s.find_first_of(" .*>") == std::string::npos; };
   if (!domain.empty() && !is_name(domain)) return bad("domain must be a name without spaces, '.', '*' or '>'");
   for (const std::string& d : source_domains)
     if (!is_name(d)) return bad("source domain \"" + d + "\" must be a name without spaces, '.', '*' or '>'");
@@ -125,10 +125,6 @@ void on_async_error(natsConnection* nc, natsSubscription*, natsStatus err, void*
   impl->refused = text && *text ? text : "not permitted";
 }
 
-}  // namespace
-
-namespace {
-
 /// The durable consumer `durable` of the stream, made when missing (an existing one is kept as it is).
 Status make_consumer(JobQueue::Impl& impl, const std::string& durable, const std::string& filter, int max_deliver,
                      int* actual_max_deliver = nullptr) {
@@ -191,10 +187,9 @@ Result<std::unique_ptr<JobQueue>> JobQueue::open(const JobQueueParams& p) {
   if (p.role == Role::Site) return std::unique_ptr<JobQueue>(new JobQueue(std::move(impl)));
   // The stream: kept as it is when it exists (its settings are the operator's then), else created.
   jsErrCode jerr = static_cast<jsErrCode>(0);
-  jsStreamInfo* si = nullptr;
+  jsStreamInfo* si = nullptr;  // kept: an existing stream's sources are compared below
   s = js_GetStreamInfo(&si, impl->js, p.stream.c_str(), nullptr, &jerr);
-  jsStreamInfo_Destroy(si);
-  // Edge sites' streams it sources: those of the stream's present sources, and those asked for.
+  // The edge sites' streams this one sources (source_domains).
   std::vector<jsExternalStream> externals(p.source_domains.size());
   std::vector<jsStreamSource> sources(p.source_domains.size());
   std::vector<std::string> prefixes(p.source_domains.size());
@@ -224,37 +219,32 @@ Result<std::unique_ptr<JobQueue>> JobQueue::open(const JobQueueParams& p) {
     cfg.MaxBytes = p.max_bytes;
     cfg.Sources = source_list.empty() ? nullptr : source_list.data();
     cfg.SourcesLen = static_cast<int>(source_list.size());
-    si = nullptr;
-    s = js_AddStream(&si, impl->js, &cfg, nullptr, &jerr);
-    jsStreamInfo_Destroy(si);
+    jsStreamInfo* made = nullptr;
+    s = js_AddStream(&made, impl->js, &cfg, nullptr, &jerr);
+    jsStreamInfo_Destroy(made);
   } else if (s == NATS_OK && !source_list.empty()) {  // an existing stream: add the edge sources it lacks
-    si = nullptr;
-    s = js_GetStreamInfo(&si, impl->js, p.stream.c_str(), nullptr, &jerr);
-    if (s == NATS_OK) {
-      std::vector<jsStreamSource*> all(si->Config->Sources, si->Config->Sources + si->Config->SourcesLen);
-      bool added = false;
-      for (jsStreamSource* want : source_list) {
-        bool have = false;
-        for (jsStreamSource* got : all)
-          have |= got->Name && got->External && got->External->APIPrefix &&
-                  std::string(got->Name) == want->Name && std::string(got->External->APIPrefix) == want->External->APIPrefix;
-        if (!have) all.push_back(want), added = true;
-      }
-      if (added) {
-        jsStreamConfig cfg = *si->Config;
-        cfg.Sources = all.data();
-        cfg.SourcesLen = static_cast<int>(all.size());
-        jsStreamInfo* updated = nullptr;
-        s = js_UpdateStream(&updated, impl->js, &cfg, nullptr, &jerr);
-        jsStreamInfo_Destroy(updated);
-      }
+    std::vector<jsStreamSource*> all(si->Config->Sources, si->Config->Sources + si->Config->SourcesLen);
+    bool added = false;
+    for (jsStreamSource* want : source_list) {
+      bool have = false;
+      for (jsStreamSource* got : all)
+        have |= got->Name && got->External && got->External->APIPrefix &&
+                std::string(got->Name) == want->Name && std::string(got->External->APIPrefix) == want->External->APIPrefix;
+      if (!have) all.push_back(want), added = true;
     }
-    jsStreamInfo_Destroy(si);
+    if (added) {
+      jsStreamConfig cfg = *si->Config;
+      cfg.Sources = all.data();
+      cfg.SourcesLen = static_cast<int>(all.size());
+      jsStreamInfo* updated = nullptr;
+      s = js_UpdateStream(&updated, impl->js, &cfg, nullptr, &jerr);
+      jsStreamInfo_Destroy(updated);
+    }
   }
+  jsStreamInfo_Destroy(si);
   if (s != NATS_OK) return nats_error("queue: stream " + p.stream, s, jerr);
   if (!p.durable.empty()) {
-    const std::string filter = p.filter_subject;
-    if (Status st = make_consumer(*impl, p.durable, filter, p.max_deliver, &impl->max_deliver); !st)
+    if (Status st = make_consumer(*impl, p.durable, p.filter_subject, p.max_deliver, &impl->max_deliver); !st)
       return st.error();
   }
   return std::unique_ptr<JobQueue>(new JobQueue(std::move(impl)));
@@ -326,15 +316,10 @@ Result<std::vector<Job>> JobQueue::fetch(int max, double timeout_s) {
   natsMsgList list{};
   s = natsSubscription_Fetch(&list, impl_->pull, max, to_ms(timeout_s), &jerr);
   std::vector<Job> jobs;
-  if (s != NATS_OK && s != NATS_TIMEOUT && !refused().empty())
+  if (s != NATS_OK && !refused().empty())  // a refused request times out, with the refusal on the side
     return Error{"queue: fetching from " + impl_->params.stream + ": permission denied: " + refused(),
                  ErrorCode::InvalidArgument};
-  if (s == NATS_TIMEOUT) {  // nothing waiting, or a refused request that never got an answer
-    if (!refused().empty())
-      return Error{"queue: fetching from " + impl_->params.stream + ": permission denied: " + refused(),
-                   ErrorCode::InvalidArgument};
-    return jobs;
-  }
+  if (s == NATS_TIMEOUT) return jobs;  // nothing waiting
   if (s != NATS_OK) return nats_error("queue: fetching from " + impl_->params.stream, s, jerr);
   for (int i = 0; i < list.Count; ++i) {
     auto m = std::make_unique<Job::Msg>();

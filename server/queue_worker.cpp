@@ -124,6 +124,14 @@ void QueueWorker::handle(queue::Job& job, const queue::JobQueue& jobs) {
   in_flight_gauge_->inc();
   if (job.delivered() > 1) redelivered_->inc();
   const std::string site = site_of_subject(job.subject());
+  if (!valid_site_name(site)) {  // no results subject to answer on: dropped, so that it is not redelivered
+    std::fprintf(stderr, "hvs worker: a job on %s names no site; dropped\n", job.subject().c_str());
+    (void)job.ack();
+    failed_->inc();
+    in_flight_gauge_->dec();
+    --in_flight_;
+    return;
+  }
   v1::QueueResult res;
   answer(job, site, jobs, res);
   res.set_site(site);
@@ -134,9 +142,7 @@ void QueueWorker::handle(queue::Job& job, const queue::JobQueue& jobs) {
   const std::string id = res.job_id();
   std::string bytes;
   res.SerializeToString(&bytes);
-  Status st = valid_site_name(site) ? publish_result(site, id, bytes)
-                               : Status(Error{"the subject " + job.subject() + " names no site"});
-  if (st) {
+  if (Status st = publish_result(site, id, bytes); st) {
     if (Status a = job.ack(); !a) std::fprintf(stderr, "hvs worker: %s\n", a.message().c_str());
     (res.error_code() ? failed_ : done_)->inc();
     seconds_->observe(since(t0));
@@ -164,7 +170,6 @@ void QueueWorker::answer(queue::Job& job, const std::string& site, const queue::
   out.set_job_id(qj.job_id().empty() ? job.msg_id() : qj.job_id());
   out.set_scene_id(qj.scene_id());
   out.set_im_id(qj.im_id());
-  if (!valid_site_name(site)) return fail(grpc::INVALID_ARGUMENT, "the subject " + job.subject() + " names no site");
   if (!qj.site().empty() && qj.site() != site)
     return fail(grpc::PERMISSION_DENIED, "the job names site " + qj.site() + " but was published on " + job.subject());
   const int max_deliver = jobs.max_deliver();  // the consumer's, which may predate this worker
