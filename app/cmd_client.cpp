@@ -38,6 +38,7 @@ RequestOptions request_options(const ClientCommandArgs& a) {
   RequestOptions o;
   o.search = a.search, o.support = a.support, o.clutter_weight = a.clutter_weight, o.pixel_stride = a.pixel_stride;
   o.depth_png = a.depth_png;
+  o.cascade = a.cascade;
   o.before = a.before;
   o.world_class_id = a.world_class_id;
   o.class_ids = comma_list(a.models);

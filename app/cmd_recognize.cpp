@@ -139,6 +139,7 @@ int run_recognize(const RecognizeCommandArgs& args) {
     if (!loaded_settings) return problem({args.params, 0, -1, -1, loaded_settings.message()}), finish(0);
     settings = std::move(*loaded_settings);
   }
+  if (!args.cascade.empty()) settings.verify.cascade.enabled = args.cascade == "on";
   auto dataset = open_bop_dataset(args.dataset);
   if (!dataset) return problem({args.dataset, 0, -1, -1, dataset.message()}), finish(0);
   for (const std::string& dir : {fs::path(args.out).parent_path().string(), args.overlays, args.export_glb,

@@ -102,6 +102,7 @@ int run_serve(const ServeCommandArgs& a) {
     if (!settings) return fail(settings.message());
     schp.settings = std::move(*settings);
   }
+  if (!a.cascade.empty()) schp.settings.verify.cascade.enabled = a.cascade == "on";
   auto scheduler = Scheduler::start(schp, **store, [&](int reqs, int hyps, double s) {
     batch_requests.observe(reqs);
     batch_hyps.observe(hyps);

@@ -138,6 +138,7 @@ int run_verify(const VerifyCommandArgs& args) {
     settings = std::move(*loaded_settings);
   }
   if (args.pixel_stride > 0) settings.verify.pixel_stride = args.pixel_stride;
+  if (!args.cascade.empty()) settings.verify.cascade.enabled = args.cascade == "on";
   if (!args.search.empty()) {
     auto m = parse_search(args.search);
     if (!m) return problem({"", 0, -1, -1, m.message()}), finish(0);

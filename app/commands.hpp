@@ -37,6 +37,7 @@ struct VerifyCommandArgs {
   std::string search;             ///< "" = unset (the settings' search.method, exhaustive by default)
   double clutter_weight = -1;     ///< SceneParams::clutter_weight (use with a support plane); < 0 = unset
   std::string support;           ///< none | estimate | "nx,ny,nz,d" (camera frame, n up, metres); "" = unset
+  std::string cascade;           ///< on | off: VerifyParams::cascade.enabled (verify/cascade.hpp); "" = unset
   bool progress = true;
 };
 
@@ -55,6 +56,7 @@ struct RecognizeCommandArgs {
   std::string device;      ///< Vulkan device name substring
   std::string models;      ///< obj_ids to look for, "1,3"; empty = every model of the dataset
   std::string params;      ///< --params: a settings file (pipeline/params_json.hpp); empty = the defaults
+  std::string cascade;     ///< on | off: VerifyParams::cascade.enabled (verify/cascade.hpp); "" = unset
   bool progress = true;
 };
 
@@ -75,6 +77,7 @@ struct ServeCommandArgs {
   std::string listen = "127.0.0.1:50051";  ///< host:port; port 0 = any free port (see port_file)
   std::string models;                      ///< folder of obj_XXXXXX.{ply,glb,gltf} (uploads land here too)
   std::string params;                      ///< --params: the server's settings (verification and recognition)
+  std::string cascade;                     ///< on | off: overrides the settings' verify.cascade.enabled; "" = unset
   std::string token_file;                  ///< bearer token (first line); empty = no token
   std::string tls_cert, tls_key;           ///< PEM files: serve TLS instead of plaintext
   std::string tls_client_ca;               ///< PEM: require client certificates signed by it (mTLS)
@@ -107,6 +110,7 @@ struct ClientCommandArgs {
   std::string search = "exhaustive", support = "none";
   double clutter_weight = 0;
   int pixel_stride = 1;
+  std::string cascade;                     ///< VerifyOptions.cascade: "" (the server's), on or off
   double deadline_s = 120;                 ///< per call [s]
   int repeat = 1;                          ///< stream: send the images this many times
   double fps = 0;                          ///< stream: frames per second; 0 = as fast as possible

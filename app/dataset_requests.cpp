@@ -63,6 +63,7 @@ Result<v1::VerifyRequest> verify_request_for(const BopDataset& ds, const ImageJo
   v1::VerifyOptions* vo = req.mutable_options();
   vo->set_search(o.search);
   vo->set_pixel_stride(o.pixel_stride);
+  vo->set_cascade(o.cascade);
   vo->set_clutter_weight(o.clutter_weight);
   vo->set_support(o.support);
   return req;

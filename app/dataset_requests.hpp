@@ -28,6 +28,7 @@ struct RequestOptions {
   std::string search = "exhaustive", support = "none";
   double clutter_weight = 0;
   int pixel_stride = 1;
+  std::string cascade;              ///< VerifyOptions.cascade: "" (the server's), "on" or "off"
   bool depth_png = false;           ///< depth as 16-bit PNG (0.1 mm) instead of raw float
   std::string before;               ///< recognize: a before depth PNG for the one image; "" = the scene's depth_before/
   std::string world_class_id;       ///< recognize: the known world, a model the server has

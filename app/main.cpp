@@ -53,6 +53,9 @@ int main(int argc, char** argv) {
                 "weight of unexplained observed points near the scene's objects (default 0; the support plane's "
                 "points never count)")
       ->check(CLI::Range(0.0, 100.0));
+  v->add_option("--cascade", verify.cascade,
+                "coarse-to-fine scoring, same verdicts: on (default) or off (every hypothesis at full resolution)")
+      ->check(CLI::IsMember({"on", "off"}));
   v->add_flag("--no-progress", no_progress, "no progress output");
 
   hvs::app::RecognizeCommandArgs recognize;
@@ -78,6 +81,8 @@ int main(int argc, char** argv) {
   g->add_option("--models", recognize.models, "only these obj_ids, comma-separated (default: every model)");
   g->add_option("--params", recognize.params, "settings file (JSON, `hvs params` prints the defaults)")
       ->check(CLI::ExistingFile);
+  g->add_option("--cascade", recognize.cascade, "coarse-to-fine verification, same verdicts: on (default) or off")
+      ->check(CLI::IsMember({"on", "off"}));
   g->add_flag("--no-progress", no_progress, "no progress output");
 
   hvs::app::SynthCommandArgs synth;
@@ -104,6 +109,10 @@ int main(int argc, char** argv) {
                  "settings file (JSON, `hvs params` prints the defaults): verdicts, scene terms and search defaults of "
                  "Verify, and everything of Recognize")
       ->check(CLI::ExistingFile);
+  sv->add_option("--cascade", serve.cascade,
+                 "coarse-to-fine verification, same verdicts: on (default) or off; a request's options.cascade "
+                 "overrides it")
+      ->check(CLI::IsMember({"on", "off"}));
   sv->add_option("--token-file", serve.token_file, "file whose first line is the bearer token every call needs");
   sv->add_option("--tls-cert", serve.tls_cert, "PEM certificate chain: serve TLS");
   sv->add_option("--tls-key", serve.tls_key, "PEM private key of --tls-cert");
@@ -157,6 +166,8 @@ int main(int argc, char** argv) {
   cl->add_option("--support", client.support, "support plane: none, estimate or nx,ny,nz,d");
   cl->add_option("--clutter-weight", client.clutter_weight, "SceneParams clutter weight");
   cl->add_option("--pixel-stride", client.pixel_stride, "score every n-th pixel")->check(CLI::Range(1, 8));
+  cl->add_option("--cascade", client.cascade, "coarse-to-fine verification: on or off (default: the server's)")
+      ->check(CLI::IsMember({"on", "off"}));
   cl->add_option("--deadline-s", client.deadline_s, "deadline of each call [s]");
   cl->add_option("--repeat", client.repeat, "stream: send the images this many times")->check(CLI::Range(1, 100000));
   cl->add_option("--fps", client.fps, "stream: frames per second (0 = as fast as possible)");

@@ -2,7 +2,10 @@
 // around its ground-truth pose: the GPU batch path (GpuScorer: tiles rendered and scored in place, counters
 // read back), the CPU reference (CpuRenderer tiles + score_tile), and a naive path (one full-frame render
 // read back per hypothesis, compared on the CPU). Same hypotheses for all three, in one run.
-// Usage: bench_verify [--data DIR] [--repeats R] [--max-n N] [--naive-max-n N] [--only-gpu N]
+// The cascade (verify/cascade.hpp) section: verify_hypotheses with the cascade on and off, GPU and CPU reference, for
+// hypotheses within 30 degrees / 15 mm of the truth; marginal rate (5,000 vs 50 hypotheses) and the survivors.
+// Usage: bench_verify [--data DIR] [--repeats R] [--max-n N] [--naive-max-n N] [--only-gpu N] [--only-cascade]
+//                     [--cascade-n N] [--cascade-off 0|1] [--first-samples N]
 #include <algorithm>
 #include <chrono>
 #include <cmath>
@@ -16,6 +19,8 @@
 #include "core/bop.hpp"
 #include "render/cpu_renderer.hpp"
 #include "render/gpu_scorer.hpp"
+#include "verify/cascade.hpp"
+#include "verify/gpu_backend.hpp"
 #include "verify/sites.hpp"
 #include "verify/verifier.hpp"
 
@@ -41,6 +46,26 @@ std::vector<Hypothesis> around(const Pose& gt, int n, unsigned seed) {
   return out;
 }
 
+/// n hypotheses as a pose estimator gives them: rotated by an angle uniform in [0, max_deg] about a uniformly random
+/// axis, moved uniformly within a ball of max_mm.
+std::vector<Hypothesis> within(const Pose& gt, int model_id, int n, double max_deg, double max_mm, unsigned seed) {
+  std::mt19937 rng(seed);
+  std::normal_distribution<double> g(0, 1);
+  std::uniform_real_distribution<double> u(0, 1);
+  std::vector<Hypothesis> out;
+  for (int i = 0; i < n; ++i) {
+    Pose p = gt;
+    const Eigen::Vector3d axis = Eigen::Vector3d(g(rng), g(rng), g(rng)).normalized();
+    p.R = Eigen::AngleAxisd(max_deg * M_PI / 180 * u(rng), axis).toRotationMatrix() * gt.R;
+    Eigen::Vector3d d;
+    do d = Eigen::Vector3d(2 * u(rng) - 1, 2 * u(rng) - 1, 2 * u(rng) - 1);
+    while (d.squaredNorm() > 1);
+    p.t += d * max_mm * 1e-3;
+    out.push_back({model_id, p, 0.5});
+  }
+  return out;
+}
+
 /// The naive path: the whole frame rendered for one hypothesis, read back, compared pixel by pixel.
 long naive_compare(GpuRenderer& r, const ObservedFrame& obs, const Hypothesis& h, float th) {
   auto full = r.render_full(obs.camera, {h});
@@ -57,8 +82,16 @@ long naive_compare(GpuRenderer& r, const ObservedFrame& obs, const Hypothesis& h
 
 int main(int argc, char** argv) {
   std::string data = HVS_SHARED_DATA;
-  int repeats = 3, max_n = 10000, naive_max = 1000, only_gpu = 0;
+  int repeats = 3, max_n = 10000, naive_max = 1000, only_gpu = 0, cascade_n = 0, cascade_off = 0;
+  uint32_t first_samples = CascadeParams{}.first_samples;
+  bool only_cascade = false;
+  for (int i = 1; i < argc; ++i)
+    if (!std::strcmp(argv[i], "--only-cascade")) only_cascade = true;
   for (int i = 1; i + 1 < argc; i += 2) {
+    if (!std::strcmp(argv[i], "--only-cascade")) { --i; continue; }
+    if (!std::strcmp(argv[i], "--cascade-n")) cascade_n = std::atoi(argv[i + 1]);
+    if (!std::strcmp(argv[i], "--cascade-off")) cascade_off = std::atoi(argv[i + 1]);
+    if (!std::strcmp(argv[i], "--first-samples")) first_samples = std::atoi(argv[i + 1]);
     if (!std::strcmp(argv[i], "--data")) data = argv[i + 1];
     else if (!std::strcmp(argv[i], "--repeats")) repeats = std::max(1, std::atoi(argv[i + 1]));
     else if (!std::strcmp(argv[i], "--max-n")) max_n = std::atoi(argv[i + 1]);
@@ -92,6 +125,58 @@ int main(int argc, char** argv) {
     return 0;
   }
   auto cpu = make_cpu_backend(lib, {}, {});
+  auto gpu = make_gpu_backend(**ctx, lib, {}, {});
+  if (!gpu) return std::fprintf(stderr, "bench_verify: %s\n", gpu.message().c_str()), 2;
+  if (cascade_n > 0) {  // for peak-memory runs of verify_hypotheses under /usr/bin/time -v
+    VerifyParams vp;
+    vp.cascade.enabled = cascade_off == 0;
+    vp.cascade.first_samples = first_samples;
+    const auto hyps = within(gt_pose, 5, cascade_n, 30, 15, 77);
+    double t = 0;
+    size_t accepted = 0;
+    t = median_seconds(1, [&] {
+      auto r = verify_hypotheses(**gpu, *frame, hyps, vp);
+      if (r) accepted = std::count_if(r->begin(), r->end(), [](const HypothesisResult& x) { return x.verdict.accepted; });
+    });
+    std::printf("verify_hypotheses, GPU, cascade %s, N = %d: %.3f s, %.0f hypotheses/s, %zu accepted\n",
+                vp.cascade.enabled ? "on" : "off", cascade_n, t, cascade_n / t, accepted);
+    return 0;
+  }
+  {
+    std::printf("device: %s; LM-O scene 2 image 3, can; hypotheses within 30 deg / 15 mm of the truth; "
+                "verify_hypotheses (prepare + evidence + verdicts); median of %d runs\n\n",
+                (*ctx)->info().name.c_str(), repeats);
+    std::printf("| backend | cascade | 50 hyps [ms] | 5,000 hyps [ms] | marginal hypotheses/s | accepted | "
+                "survivors of the coarse levels |\n|---|---|---:|---:|---:|---:|---:|\n");
+    const auto few = within(gt_pose, 5, 50, 30, 15, 11), many = within(gt_pose, 5, 5000, 30, 15, 12);
+    for (EvidenceBackend* b : {gpu->get(), cpu.get()}) {
+      for (bool on : {true, false}) {
+        VerifyParams vp;
+        vp.cascade.enabled = on;
+        vp.cascade.first_samples = first_samples;
+        size_t accepted = 0;
+        auto run = [&](const std::vector<Hypothesis>& h) {
+          auto r = verify_hypotheses(*b, *frame, h, vp);
+          if (!r) return (void)std::fprintf(stderr, "bench_verify: %s\n", r.message().c_str());
+          accepted = 0;
+          for (const HypothesisResult& x : *r) accepted += x.verdict.accepted;
+        };
+        run(few);  // warm-up
+        const double t50 = median_seconds(repeats, [&] { run(few); });
+        const double t5k = median_seconds(repeats, [&] { run(many); });
+        const CascadeOutcome c = run_cascade(*b, *frame, many, vp);
+        std::string levels;
+        for (size_t k = 0; k < c.scored.size(); ++k)
+          if (c.scored[k]) levels += (levels.empty() ? "" : ", ") + std::to_string(c.scored[k]) + " -> " +
+                                     std::to_string(c.scored[k] - c.rejected[k]);
+        std::printf("| %s | %s | %.1f | %.1f | %.0f | %zu | %.3f (%s) |\n", b == cpu.get() ? "CPU reference" : "GPU",
+                    on ? "on" : "off", t50 * 1e3, t5k * 1e3, 4950 / (t5k - t50), accepted,
+                    static_cast<double>(c.survivors.size()) / many.size(), on ? levels.c_str() : "-");
+      }
+    }
+    std::printf("\n");
+    if (only_cascade) return 0;
+  }
   std::printf("device: %s; LM-O scene 2 image 3 (640x480), can (%zu triangles, %zu sites); median of %d runs\n\n",
               (*ctx)->info().name.c_str(), can->triangle_count(), can->sites.size(), repeats);
   std::printf("| N | path | time [ms] | hypotheses/s | ratio vs GPU batch |\n|---:|---|---:|---:|---:|\n");

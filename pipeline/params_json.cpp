@@ -176,6 +176,14 @@ void visit(F& f, EvidenceParams& p) {
 }
 
 template <class F>
+void visit(F& f, CascadeParams& p) {
+  f("enabled", p.enabled);
+  f("first_samples", p.first_samples);
+  f("z", p.z);
+  f("min_samples", p.min_samples);
+}
+
+template <class F>
 void visit(F& f, VerifyParams& p) {
   f("evidence", p.evidence);
   f("min_visible_px", p.min_visible_px);
@@ -186,6 +194,7 @@ void visit(F& f, VerifyParams& p) {
   f("min_hue_consistency", p.min_hue_consistency);
   f("min_site_ncc", p.min_site_ncc);
   f("pixel_stride", p.pixel_stride);
+  f("cascade", p.cascade);
 }
 
 template <class F>

@@ -71,6 +71,8 @@ json hypothesis_json(const HypothesisRecord& h) {
   j["min_site_ncc"] = v.sites_visible > 0 ? num(v.min_site_ncc) : json(nullptr);
   j["sites_visible"] = v.sites_visible;
   j["evidence"] = evidence_json(e);
+  // > 0: rejected by the cascade's coarse level on this pixel grid (verify/cascade.hpp); the evidence is on it.
+  j["coarse_stride"] = h.result->coarse_stride;
   json sites = json::array();
   for (const SiteEvidence& s : e.sites) {
     json js = {{"site", s.site}, {"visibility", visibility_name(s.visibility)}, {"u", s.u}, {"v", s.v}};

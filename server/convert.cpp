@@ -208,6 +208,11 @@ Checked<VerifyOptionsIn> options_of(const v1::VerifyOptions& o, const std::strin
   in.clutter_weight = o.clutter_weight();
   if (!o.support().empty()) in.support = o.support();
   in.return_scene_glb = o.return_scene_glb();
+  if (!o.cascade().empty()) {
+    const std::string c = lower(o.cascade());
+    if (c != "on" && c != "off") return bad(f + ".cascade", "unknown value '" + o.cascade() + "' (on or off)");
+    in.cascade = c;
+  }
   return in;
 }
 

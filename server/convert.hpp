@@ -75,6 +75,7 @@ struct VerifyOptionsIn {
   double clutter_weight = 0;
   std::string support = "none";
   bool return_scene_glb = false;
+  std::string cascade;  ///< "" (the server's setting) | "on" | "off"
 };
 
 struct VerifyInput {

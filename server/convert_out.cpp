@@ -51,6 +51,7 @@ void to_proto(const HypothesisResult& r, const WireHypothesis& from, const std::
   out->set_passed_alone(scene_search ? r.passed_alone : v.accepted);
   for (int o : r.collides_with) out->add_collides_with(o);
   out->set_result_score(v.accepted ? bop_result_score(r, scene_search, pixel_stride) : 0.0);
+  out->set_coarse_stride(r.coarse_stride);
   const HypothesisEvidence& e = r.evidence;
   v1::Cues* c = out->mutable_cues();
   c->set_rendered_px(e.rendered_px);

@@ -70,6 +70,7 @@ bool mergeable(const VerifyInput& in) { return in.options.search == "none"; }
 bool same_batch(const Job& a, uint64_t ha, const Job& b, uint64_t hb) {
   return mergeable(a.input) && mergeable(b.input) && ha == hb &&
          a.input.options.pixel_stride == b.input.options.pixel_stride &&
+         a.input.options.cascade == b.input.options.cascade &&
          a.input.frame.camera.width == b.input.frame.camera.width &&
          a.input.frame.camera.height == b.input.frame.camera.height && a.input.frame.depth.data == b.input.frame.depth.data &&
          a.input.frame.color.data == b.input.frame.color.data;
@@ -272,6 +273,7 @@ void Scheduler::run_batch(std::vector<std::unique_ptr<Pending>>& batch) {
   const VerifyInput& first = live.front()->job.input;
   VerifyParams vp = params_.settings.verify;
   vp.pixel_stride = first.options.pixel_stride;
+  if (!first.options.cascade.empty()) vp.cascade.enabled = first.options.cascade == "on";
   int total_hyps = 0;
   for (auto& p : live) total_hyps += static_cast<int>(p->job.input.hypotheses.size());
 

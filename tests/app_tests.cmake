@@ -28,3 +28,8 @@ if(HVS_BUILD_BENCH)
   target_compile_definitions(test_hv_synthetic PRIVATE HVS_CLI="$<TARGET_FILE:hvs>"
     HVS_EVAL="$<TARGET_FILE:eval_hv_synthetic>")
 endif()
+# The cascade gives the rows of --cascade off on every dataset with hypotheses (issue 19).
+hvs_add_test(test_cli_cascade SOURCES app/test_cli_cascade.cpp
+  LIBS GTest::gmock hvs::core nlohmann_json::nlohmann_json)
+add_dependencies(test_cli_cascade hvs)
+target_compile_definitions(test_cli_cascade PRIVATE HVS_CLI="$<TARGET_FILE:hvs>")

@@ -4,6 +4,8 @@ set(HVS_VERIFY_TEST_LIBS hvs::verify GTest::gmock)
 hvs_add_test(test_evidence SOURCES verify/test_evidence.cpp LIBS ${HVS_VERIFY_TEST_LIBS})
 hvs_add_test(test_verdict SOURCES verify/test_verdict.cpp LIBS ${HVS_VERIFY_TEST_LIBS})
 hvs_add_test(test_verify_real SOURCES verify/test_verify_real.cpp LIBS ${HVS_VERIFY_TEST_LIBS})
+# The cascade (verify/cascade.hpp): levels, margin, and its bound on the real frames.
+hvs_add_test(test_cascade SOURCES verify/test_cascade.cpp LIBS ${HVS_VERIFY_TEST_LIBS})
 hvs_add_test(test_sites SOURCES verify/test_sites.cpp LIBS ${HVS_VERIFY_TEST_LIBS})
 # GPU evidence (Vulkan compute) against the CPU reference.
 hvs_add_test(test_gpu_scorer SOURCES verify/test_gpu_scorer.cpp LIBS hvs::verify GTest::gmock)

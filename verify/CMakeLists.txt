@@ -1,6 +1,7 @@
 # verify/: verdicts on object hypotheses, correlation-site selection, the CPU evidence backend.
 add_library(hvs_verify
   verdict.cpp
+  cascade.cpp
   sites.cpp
   verifier.cpp
   gpu_backend.cpp

@@ -5,7 +5,12 @@ namespace {
 
 class GpuBackend final : public EvidenceBackend {
  public:
-  explicit GpuBackend(std::unique_ptr<GpuScorer> scorer) : scorer_(std::move(scorer)) {}
+  GpuBackend(std::unique_ptr<GpuScorer> scorer, const RenderModelLibrary& models, const RenderParams& render)
+      : scorer_(std::move(scorer)), models_(models), render_(render) {}
+  std::optional<Rect> tile_roi(const Camera& camera, const Hypothesis& h) const override {
+    const RenderModel* m = models_.find(h.model_id);
+    return m ? hypothesis_roi(camera, *m, h.T_cam_model, render_) : std::nullopt;
+  }
   Result<std::vector<HypothesisEvidence>> score(const ObservedFrame& observed,
                                                 const std::vector<Hypothesis>& hyps) override {
     return scorer_->score(observed, hyps);
@@ -17,6 +22,8 @@ class GpuBackend final : public EvidenceBackend {
 
  private:
   std::unique_ptr<GpuScorer> scorer_;
+  const RenderModelLibrary& models_;
+  RenderParams render_;
 };
 
 }  // namespace
@@ -26,7 +33,7 @@ Result<std::unique_ptr<EvidenceBackend>> make_gpu_backend(const vk::Context& con
                                                           const GpuRendererOptions& options) {
   auto scorer = GpuScorer::create(context, models, render, evidence, options);
   if (!scorer) return scorer.error();
-  return std::unique_ptr<EvidenceBackend>(std::make_unique<GpuBackend>(std::move(scorer).value()));
+  return std::unique_ptr<EvidenceBackend>(std::make_unique<GpuBackend>(std::move(scorer).value(), models, render));
 }
 
 }  // namespace hvs

@@ -4,9 +4,23 @@
 #include <cstdio>
 
 #include "render/observed.hpp"
+#include "verify/cascade.hpp"
 #include "verify/verifier.hpp"
 
 namespace hvs {
+namespace {
+
+/// Cells measured for the survivors only, renumbered to request indices (ascending, so every order is kept).
+void remap_cells(SceneCells& cells, const std::vector<int>& survivors, size_t n) {
+  for (CellEntry& e : cells.entries) e.hyp = survivors[e.hyp];
+  std::vector<uint8_t> photometric(n, 0);
+  for (size_t k = 0; k < survivors.size() && k < cells.photometric.size(); ++k)
+    photometric[survivors[k]] = cells.photometric[k];
+  cells.photometric = std::move(photometric);
+  cells.hypotheses = static_cast<int>(n);
+}
+
+}  // namespace
 
 Result<SceneVerification> verify_scene(EvidenceBackend& backend, const RenderModelLibrary& models, const Frame& frame,
                                        const std::vector<Hypothesis>& hyps, const VerifyParams& params,
@@ -25,15 +39,26 @@ Result<SceneVerification> verify_scene(EvidenceBackend& backend, const RenderMod
     for (int k = 0; k < 3; ++k) used.compose.plane[k] = static_cast<float>(support->normal[k]);
     used.compose.plane[3] = static_cast<float>(support->d);
   }
-  auto measured = backend.score_scene(*observed, hyps, used.compose);
-  if (!measured) return measured.error();
-  if (measured->evidence.size() != hyps.size())
+  // The cascade's rejections are never candidates: the cells of the survivors alone are those of every hypothesis
+  // with the non-candidates' entries removed, which is all the search reads (verify/scene.cpp only_candidates).
+  CascadeOutcome cascade = run_cascade(backend, frame, hyps, params);
+  const std::vector<Hypothesis> todo = detail::survivors_of(hyps, cascade);
+  auto measured = backend.score_scene(*observed, todo, used.compose);
+  if (!measured) {
+    if (todo.size() != hyps.size())  // the error again, naming the request's hypothesis
+      if (auto whole = backend.score_scene(*observed, hyps, used.compose); !whole) return whole.error();
+    return measured.error();
+  }
+  if (measured->evidence.size() != todo.size())
     return Error{"evidence backend returned " + std::to_string(measured->evidence.size()) + " results for " +
-                 std::to_string(hyps.size()) + " hypotheses"};
+                 std::to_string(todo.size()) + " hypotheses"};
+  if (todo.size() != hyps.size()) remap_cells(measured->cells, cascade.survivors, hyps.size());
+  std::vector<HypothesisEvidence> evidence = detail::merge_evidence(std::move(measured->evidence), cascade);
   std::vector<uint32_t> rendered(hyps.size());
-  for (size_t i = 0; i < hyps.size(); ++i) rendered[i] = measured->evidence[i].rendered_px;
+  for (size_t i = 0; i < hyps.size(); ++i) rendered[i] = evidence[i].rendered_px;
   SceneVerification out;
-  out.results = detail::judge_all(std::move(measured->evidence), hyps, params);
+  out.results = detail::judge_all(std::move(evidence), hyps, params);
+  detail::apply_rejections(out.results, cascade);
   std::vector<uint8_t> passed(hyps.size());
   for (size_t i = 0; i < hyps.size(); ++i) passed[i] = out.results[i].passed_alone;
 

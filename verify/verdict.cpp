@@ -41,6 +41,16 @@ Status VerifyParams::validate() const {
     return bad("min_hue_consistency must be in [0, 1] (got " + std::to_string(min_hue_consistency) + ")");
   if (!(min_site_ncc >= -1 && min_site_ncc <= 1))
     return bad("min_site_ncc must be in [-1, 1] (got " + std::to_string(min_site_ncc) + ")");
+  if (Status s = cascade.validate(); !s) return bad("cascade." + s.message().substr(s.message().find(": ") + 2));
+  return {};
+}
+
+Status CascadeParams::validate() const {
+  auto bad = [](const std::string& what) { return Status(Error{"CascadeParams: " + what}); };
+  if (first_samples < 16 || first_samples > (1u << 24))
+    return bad("first_samples must be in [16, 16777216] (got " + std::to_string(first_samples) + ")");
+  if (!(z >= 0 && z <= 100)) return bad("z must be in [0, 100] (got " + std::to_string(z) + ")");
+  if (min_samples < 1) return bad("min_samples must be >= 1 (got " + std::to_string(min_samples) + ")");
   return {};
 }
 

@@ -19,6 +19,21 @@ namespace hvs {
 //   site NCC (label box, synthetic) true pose >= 0.86, label turned by 180 degrees: min -0.41 (hand-placed
 //                       sites) / -0.39 (select_sites)
 // Blind spots on these data: turns about the symmetry axis of round bodies (can, mug, pitcher).
+/// The coarse-to-fine cascade of verify/cascade.hpp: each hypothesis is scored first on a bounded number of tile
+/// samples and rejected there only when a fraction is beyond its threshold by the sampling margin; the others are
+/// scored on four times as many samples, and so on up to every pixel (VerifyParams::pixel_stride).
+struct CascadeParams {
+  bool enabled = true;             ///< off: every hypothesis is scored at full resolution
+  uint32_t first_samples = 1024;   ///< tile samples (ROI area / stride^2) at most at the first level
+  /// Margin of a coarse rejection in standard errors of the sampled fraction at the threshold (cascade.hpp).
+  /// 4: a binomial estimate lies beyond it with probability 3e-5.
+  double z = 4.0;
+  /// A fraction over fewer samples than this never rejects coarsely (its standard error is not small).
+  uint32_t min_samples = 64;
+
+  Status validate() const;  ///< the message names the field
+};
+
 struct VerifyParams {
   EvidenceParams evidence;            ///< per-pixel tolerances (depth th(z), saturation, NCC window), evidence.hpp
   uint32_t min_visible_px = 150;      ///< fewer measured visible pixels -> NotVisible [px]
@@ -38,6 +53,7 @@ struct VerifyParams {
   /// counts (min_visible_px, min_hue_px) stay in frame pixels; fractions are unchanged; NCC windows keep their footprint
   /// (ncc_window_samples in render/evidence.hpp). 1 = every pixel (bench/README.md has the speed of 2 and 3).
   int pixel_stride = 1;
+  CascadeParams cascade;              ///< coarse-to-fine scoring with the same verdicts (verify/cascade.hpp)
 
   /// Checks ranges; the message names the field.
   Status validate() const;

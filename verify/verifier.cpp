@@ -7,6 +7,7 @@
 #include "render/cpu_renderer.hpp"
 #include "render/evidence.hpp"
 #include "render/observed.hpp"
+#include "verify/cascade.hpp"
 
 namespace hvs {
 namespace {
@@ -15,7 +16,12 @@ namespace {
 class CpuBackend final : public EvidenceBackend {
  public:
   CpuBackend(const RenderModelLibrary& models, const RenderParams& render, const EvidenceParams& evidence)
-      : models_(models), renderer_(models, render), evidence_(evidence) {}
+      : models_(models), render_(render), renderer_(models, render), evidence_(evidence) {}
+
+  std::optional<Rect> tile_roi(const Camera& camera, const Hypothesis& h) const override {
+    const RenderModel* m = models_.find(h.model_id);
+    return m ? hypothesis_roi(camera, *m, h.T_cam_model, render_) : std::nullopt;
+  }
 
   Result<std::vector<HypothesisEvidence>> score(const ObservedFrame& observed,
                                                 const std::vector<Hypothesis>& hyps) override {
@@ -93,6 +99,7 @@ class CpuBackend final : public EvidenceBackend {
   }
 
   const RenderModelLibrary& models_;
+  RenderParams render_;
   CpuRenderer renderer_;
   EvidenceParams evidence_;
   bool keep_ = false;
@@ -141,13 +148,21 @@ Result<std::vector<HypothesisResult>> verify_hypotheses(EvidenceBackend& backend
   // The frame's colour is converted once for all hypotheses (on the sampled grid when pixel_stride > 1).
   auto observed = prepare_observed(frame, params.pixel_stride, params.evidence.holes);
   if (!observed) return observed.error();
-  auto evidence = backend.score(*observed, hyps);
-  if (!evidence) return evidence.error();
-  if (evidence->size() != hyps.size())
+  CascadeOutcome cascade = run_cascade(backend, frame, hyps, params);
+  const std::vector<Hypothesis> todo = detail::survivors_of(hyps, cascade);
+  auto evidence = backend.score(*observed, todo);
+  if (!evidence) {
+    if (todo.size() != hyps.size())  // the error again, naming the request's hypothesis
+      if (auto whole = backend.score(*observed, hyps); !whole) return whole.error();
+    return evidence.error();
+  }
+  if (evidence->size() != todo.size())
     return Error{"evidence backend returned " + std::to_string(evidence->size()) + " results for " +
-                 std::to_string(hyps.size()) + " hypotheses"};
+                 std::to_string(todo.size()) + " hypotheses"};
 
-  std::vector<HypothesisResult> results = detail::judge_all(std::move(evidence).value(), hyps, params);
+  std::vector<HypothesisResult> results =
+      detail::judge_all(detail::merge_evidence(std::move(evidence).value(), cascade), hyps, params);
+  detail::apply_rejections(results, cascade);
   // Accepted first, then by descending score; ties keep request order.
   std::stable_sort(results.begin(), results.end(), [](const HypothesisResult& a, const HypothesisResult& b) {
     if (a.verdict.accepted != b.verdict.accepted) return a.verdict.accepted;

@@ -24,6 +24,7 @@ struct HypothesisResult {
   double marginal = 0;        ///< Score(X*) - Score(X* without it) for members, Score(X* + it) - Score(X*) else
   std::vector<int> collides_with;  ///< hypotheses (request indices) whose shrunk boxes intersect its own
   int group = -1;             ///< independent group of the search; -1: not a candidate
+  int coarse_stride = 0;      ///< > 0: rejected by the cascade (verify/cascade.hpp); `evidence` is on this grid
 };
 
 /// Where the evidence is computed.
@@ -40,6 +41,9 @@ class EvidenceBackend {
   /// explaining-away rounds of recognize verify every earlier candidate again); off drops them. Only for calls
   /// on one model library that does not change meanwhile. Backends that render cheaply ignore it.
   virtual void keep_renders(bool on) { (void)on; }
+  /// The frame-pixel ROI that a hypothesis's tile would have (render/renderer.hpp hypothesis_roi); nullopt when it
+  /// is out of view or names an unknown model. The cascade sizes its levels from it (verify/cascade.hpp).
+  virtual std::optional<Rect> tile_roi(const Camera& camera, const Hypothesis& h) const = 0;
 };
 
 /// CPU reference backend: CpuRenderer tiles + score_tile.

@@ -106,8 +106,11 @@ void expect_demo_verified(const fs::path& dir, const CliRun& r) {
     for (const char* k : {"rendered_px", "no_depth_px", "inlier_px", "occluded_px", "conflict_px", "hue_px", "gray_px",
                           "hue_sum", "gray_sum", "score_sum"})
       EXPECT_TRUE(e.contains(k)) << k;
-    EXPECT_GT(e.at("rendered_px").get<int>(), 500);
-    EXPECT_FALSE(h.at("sites").empty());
+    // A decoy the cascade rejected coarsely (verify/cascade.hpp) has its evidence on that grid and no sites.
+    const int coarse = h.at("coarse_stride").get<int>();
+    EXPECT_GT(e.at("rendered_px").get<int>() * std::max(1, coarse * coarse), 500);
+    EXPECT_EQ(h.at("sites").empty(), coarse > 0);
+    if (coarse > 0) EXPECT_FALSE(truth);
     for (const json& s : h.at("sites")) {
       EXPECT_TRUE(s.contains("visibility"));
       if (s.at("visibility") == "visible") {

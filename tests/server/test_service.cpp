@@ -258,6 +258,9 @@ TEST_F(ServiceBadRequests, BadOptionsAndCamera) {
   v1::VerifyRequest r = base();
   r.mutable_options()->set_search("simulated_annealing");
   expect(r, grpc::INVALID_ARGUMENT, "options.search: unknown search");
+  v1::VerifyRequest c = base();
+  c.mutable_options()->set_cascade("sometimes");
+  expect(c, grpc::INVALID_ARGUMENT, "options.cascade: unknown value 'sometimes' (on or off)");
   v1::VerifyRequest k = base();
   k.mutable_frame()->mutable_camera_info()->set_k(1, 3.0);
   expect(k, grpc::INVALID_ARGUMENT, "frame.camera_info.k: must be [fx 0 cx; 0 fy cy; 0 0 1]");

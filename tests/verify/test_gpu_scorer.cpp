@@ -216,13 +216,14 @@ TEST_F(GpuScorerTest, PixelStrideTwoKeepsTheLmoVerdicts) {
     p.t += d;
     hyps.push_back({5, p, 0.5});
   }
-  VerifyParams strided;
+  VerifyParams strided, every;  // evidence compared between the grids: every hypothesis scored on its grid
   strided.pixel_stride = 2;
+  strided.cascade.enabled = every.cascade.enabled = false;
   auto gpu = make_gpu_backend(*ctx_, lib_, {}, strided.evidence);
   ASSERT_TRUE(gpu.ok()) << gpu.message();
   auto cpu = make_cpu_backend(lib_, {}, strided.evidence);
   for (EvidenceBackend* b : {gpu->get(), cpu.get()}) {
-    auto full = verify_hypotheses(*b, *frame, hyps, VerifyParams{});
+    auto full = verify_hypotheses(*b, *frame, hyps, every);
     auto half = verify_hypotheses(*b, *frame, hyps, strided);
     ASSERT_TRUE(full.ok()) << full.message();
     ASSERT_TRUE(half.ok()) << half.message();
