@@ -190,12 +190,16 @@ int main(int argc, char** argv) {
       std::printf("| %d | %s | %.1f | %.0f | %.2f |\n", n, path, t * 1e3, n / t, t / tg);
     };
     row("GPU batch (tiles, in-place compute)", tg);
-    for (int stride : {2, 3}) {  // VerifyParams::pixel_stride: every stride-th pixel scored
+    for (int stride : {2, 3, 4, 8}) {  // VerifyParams::pixel_stride: every stride-th pixel scored
       auto sampled = prepare_observed(*frame, stride);
       if (!sampled) continue;
       (void)(*scorer)->score(*sampled, hyps);
       const double ts = median_seconds(repeats, [&] { (void)(*scorer)->score(*sampled, hyps); });
-      row(stride == 2 ? "GPU batch, pixel stride 2" : "GPU batch, pixel stride 3", ts);
+      row(("GPU batch, pixel stride " + std::to_string(stride)).c_str(), ts);
+      if (stride >= 4) {
+        const double tcs = median_seconds(repeats, [&] { (void)cpu->score(*sampled, hyps); });
+        row(("CPU reference, pixel stride " + std::to_string(stride)).c_str(), tcs);
+      }
     }
     row("CPU reference", tc);
     if (n <= naive_max) {

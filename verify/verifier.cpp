@@ -26,7 +26,7 @@ class CpuBackend final : public EvidenceBackend {
   Result<std::vector<HypothesisEvidence>> score(const ObservedFrame& observed,
                                                 const std::vector<Hypothesis>& hyps) override {
     if (Status s = evidence_.validate(); !s) return s.error();
-    auto tiles = renderer_.render_tiles(observed.camera, hyps);
+    auto tiles = keep_ ? tiles_reusing(observed.camera, hyps) : renderer_.render_tiles(observed.camera, hyps);
     if (!tiles) return tiles.error();
     std::vector<HypothesisEvidence> out;
     out.reserve(hyps.size());
@@ -61,9 +61,12 @@ class CpuBackend final : public EvidenceBackend {
   }
 
  private:
-  /// A tile depends on the camera, the model and its pose only: the key holds the model id and the pose's bits.
-  static std::string render_key(const Hypothesis& h) {
-    std::string k(reinterpret_cast<const char*>(&h.model_id), sizeof h.model_id);
+  /// A tile depends on the camera, the model and its pose only: the key holds the camera's intrinsics and size
+  /// (the cascade's grids have their own), the model id and the pose's bits.
+  static std::string render_key(const Camera& c, const Hypothesis& h) {
+    const double cam[6] = {c.fx, c.fy, c.cx, c.cy, static_cast<double>(c.width), static_cast<double>(c.height)};
+    std::string k(reinterpret_cast<const char*>(cam), sizeof cam);
+    k.append(reinterpret_cast<const char*>(&h.model_id), sizeof h.model_id);
     k.append(reinterpret_cast<const char*>(h.T_cam_model.R.data()), 9 * sizeof(double));
     k.append(reinterpret_cast<const char*>(h.T_cam_model.t.data()), 3 * sizeof(double));
     return k;
@@ -71,15 +74,11 @@ class CpuBackend final : public EvidenceBackend {
 
   /// The kept tiles of hypotheses seen before on this camera, the others rendered (and kept).
   Result<std::vector<TileRender>> tiles_reusing(const Camera& camera, const std::vector<Hypothesis>& hyps) {
-    const auto same = [](const Camera& a, const Camera& b) {
-      return a.fx == b.fx && a.fy == b.fy && a.cx == b.cx && a.cy == b.cy && a.width == b.width && a.height == b.height;
-    };
-    if (!same(camera, kept_camera_)) kept_.clear(), kept_camera_ = camera;
     std::vector<TileRender> tiles(hyps.size());
     std::vector<Hypothesis> missing;
     std::vector<size_t> where;
     for (size_t i = 0; i < hyps.size(); ++i) {
-      const auto it = kept_.find(render_key(hyps[i]));
+      const auto it = kept_.find(render_key(camera, hyps[i]));
       if (it == kept_.end()) {
         missing.push_back(hyps[i]), where.push_back(i);
         continue;
@@ -92,7 +91,7 @@ class CpuBackend final : public EvidenceBackend {
     for (size_t k = 0; k < missing.size(); ++k) {
       TileRender& t = (*fresh)[k];
       t.hypothesis = static_cast<int>(where[k]);
-      kept_[render_key(missing[k])] = t;
+      kept_[render_key(camera, missing[k])] = t;
       tiles[where[k]] = std::move(t);
     }
     return tiles;
@@ -103,7 +102,6 @@ class CpuBackend final : public EvidenceBackend {
   CpuRenderer renderer_;
   EvidenceParams evidence_;
   bool keep_ = false;
-  Camera kept_camera_;
   std::map<std::string, TileRender> kept_;
 };
 

@@ -37,9 +37,10 @@ class EvidenceBackend {
   /// Evidence plus the scene cells for composition (render/scene_cells.hpp).
   virtual Result<SceneEvidence> score_scene(const ObservedFrame& observed, const std::vector<Hypothesis>& hyps,
                                             const ComposeParams& compose) = 0;
-  /// On: score_scene keeps its renders and reuses them for hypotheses it meets again on the same camera (the
-  /// explaining-away rounds of recognize verify every earlier candidate again); off drops them. Only for calls
-  /// on one model library that does not change meanwhile. Backends that render cheaply ignore it.
+  /// On: score and score_scene keep their renders and reuse them for hypotheses they meet again on the same camera
+  /// (the explaining-away rounds of recognize verify every earlier candidate again, on the cascade's grids too);
+  /// off drops them. Only for calls on one model library and one frame that do not change meanwhile. Backends that
+  /// render cheaply ignore it.
   virtual void keep_renders(bool on) { (void)on; }
   /// The frame-pixel ROI that a hypothesis's tile would have (render/renderer.hpp hypothesis_roi); nullopt when it
   /// is out of view or names an unknown model. The cascade sizes its levels from it (verify/cascade.hpp).
