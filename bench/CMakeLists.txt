@@ -6,8 +6,8 @@ target_compile_definitions(bench_render PRIVATE HVS_SHARED_DATA="${HVS_SHARED_DA
 
 add_executable(bench_verify bench_verify.cpp)
 target_include_directories(bench_verify PRIVATE ${PROJECT_SOURCE_DIR})
-target_link_libraries(bench_verify PRIVATE hvs::core hvs::render hvs::verify hvs::warnings)
-target_compile_definitions(bench_verify PRIVATE HVS_SHARED_DATA="${HVS_SHARED_DATA}")
+target_link_libraries(bench_verify PRIVATE hvs::core hvs::render hvs::verify hvs::pipeline hvs::warnings)
+target_compile_definitions(bench_verify PRIVATE HVS_SHARED_DATA="${HVS_SHARED_DATA}" HVS_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 
 add_executable(bench_scene bench_scene.cpp)
 target_include_directories(bench_scene PRIVATE ${PROJECT_SOURCE_DIR})

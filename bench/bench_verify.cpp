@@ -13,12 +13,14 @@
 #include <cstring>
 #include <functional>
 #include <random>
+#include <set>
 #include <string>
 #include <vector>
 
 #include "core/bop.hpp"
 #include "render/cpu_renderer.hpp"
 #include "render/gpu_scorer.hpp"
+#include "pipeline/dataset_models.hpp"
 #include "verify/cascade.hpp"
 #include "verify/gpu_backend.hpp"
 #include "verify/sites.hpp"
@@ -64,6 +66,53 @@ std::vector<Hypothesis> within(const Pose& gt, int model_id, int n, double max_d
     out.push_back({model_id, p, 0.5});
   }
   return out;
+}
+
+/// n hypotheses spread over the instances (model_ids[k], poses[k]), each within 30 degrees / 15 mm of its truth.
+std::vector<Hypothesis> around_all(const std::vector<int>& model_ids, const std::vector<Pose>& poses, int n,
+                                   unsigned seed) {
+  std::vector<Hypothesis> out;
+  for (size_t k = 0; k < poses.size(); ++k) {
+    const int share = n / static_cast<int>(poses.size()) + (static_cast<int>(k) < n % static_cast<int>(poses.size()));
+    auto part = within(poses[k], model_ids[k], share, 30, 15, seed + static_cast<unsigned>(k));
+    out.insert(out.end(), part.begin(), part.end());
+  }
+  return out;
+}
+
+/// Rows of the cascade table for one frame: each backend, cascade on and off, 50 and 5,000 hypotheses.
+void cascade_rows(const char* name, const Frame& frame, const std::vector<int>& model_ids,
+                  const std::vector<Pose>& poses, const std::vector<EvidenceBackend*>& backends, int repeats,
+                  uint32_t first_samples) {
+  const auto few = around_all(model_ids, poses, 50, 11), many = around_all(model_ids, poses, 5000, 12);
+  for (size_t bi = 0; bi < backends.size(); ++bi) {
+    EvidenceBackend* b = backends[bi];
+    for (bool on : {true, false}) {
+      VerifyParams vp;
+      vp.cascade.enabled = on;
+      vp.cascade.first_samples = first_samples;
+      size_t accepted = 0;
+      auto run = [&](const std::vector<Hypothesis>& h) {
+        auto r = verify_hypotheses(*b, frame, h, vp);
+        if (!r) return (void)std::fprintf(stderr, "bench_verify: %s\n", r.message().c_str());
+        accepted = 0;
+        for (const HypothesisResult& x : *r) accepted += x.verdict.accepted;
+      };
+      run(few);  // warm-up
+      const double t50 = median_seconds(repeats, [&] { run(few); });
+      const double t5k = median_seconds(repeats, [&] { run(many); });
+      const CascadeOutcome c = run_cascade(*b, frame, many, vp);
+      std::string levels;
+      for (size_t k = 0; k < c.scored.size(); ++k)
+        if (c.scored[k])
+          levels += (levels.empty() ? "" : ", ") + std::to_string(c.scored[k]) + " -> " +
+                    std::to_string(c.scored[k] - c.rejected[k]);
+      std::printf("| %s | %s | %s | %.1f | %.1f | %.0f | %zu | %.3f (%s) |\n", name,
+                  bi + 1 == backends.size() ? "CPU reference" : "GPU", on ? "on" : "off", t50 * 1e3, t5k * 1e3,
+                  4950 / (t5k - t50), accepted, static_cast<double>(c.survivors.size()) / many.size(),
+                  on ? levels.c_str() : "-");
+    }
+  }
 }
 
 /// The naive path: the whole frame rendered for one hypothesis, read back, compared pixel by pixel.
@@ -143,37 +192,36 @@ int main(int argc, char** argv) {
     return 0;
   }
   {
-    std::printf("device: %s; LM-O scene 2 image 3, can; hypotheses within 30 deg / 15 mm of the truth; "
-                "verify_hypotheses (prepare + evidence + verdicts); median of %d runs\n\n",
+    std::printf("device: %s; hypotheses within 30 deg / 15 mm of the truth; verify_hypotheses (prepare + evidence + "
+                "verdicts); median of %d runs\n\n",
                 (*ctx)->info().name.c_str(), repeats);
-    std::printf("| backend | cascade | 50 hyps [ms] | 5,000 hyps [ms] | marginal hypotheses/s | accepted | "
-                "survivors of the coarse levels |\n|---|---|---:|---:|---:|---:|---:|\n");
-    const auto few = within(gt_pose, 5, 50, 30, 15, 11), many = within(gt_pose, 5, 5000, 30, 15, 12);
-    for (EvidenceBackend* b : {gpu->get(), cpu.get()}) {
-      for (bool on : {true, false}) {
-        VerifyParams vp;
-        vp.cascade.enabled = on;
-        vp.cascade.first_samples = first_samples;
-        size_t accepted = 0;
-        auto run = [&](const std::vector<Hypothesis>& h) {
-          auto r = verify_hypotheses(*b, *frame, h, vp);
-          if (!r) return (void)std::fprintf(stderr, "bench_verify: %s\n", r.message().c_str());
-          accepted = 0;
-          for (const HypothesisResult& x : *r) accepted += x.verdict.accepted;
-        };
-        run(few);  // warm-up
-        const double t50 = median_seconds(repeats, [&] { run(few); });
-        const double t5k = median_seconds(repeats, [&] { run(many); });
-        const CascadeOutcome c = run_cascade(*b, *frame, many, vp);
-        std::string levels;
-        for (size_t k = 0; k < c.scored.size(); ++k)
-          if (c.scored[k]) levels += (levels.empty() ? "" : ", ") + std::to_string(c.scored[k]) + " -> " +
-                                     std::to_string(c.scored[k] - c.rejected[k]);
-        std::printf("| %s | %s | %.1f | %.1f | %.0f | %zu | %.3f (%s) |\n", b == cpu.get() ? "CPU reference" : "GPU",
-                    on ? "on" : "off", t50 * 1e3, t5k * 1e3, 4950 / (t5k - t50), accepted,
-                    static_cast<double>(c.survivors.size()) / many.size(), on ? levels.c_str() : "-");
-      }
-    }
+    std::printf("| frame | backend | cascade | 50 hyps [ms] | 5,000 hyps [ms] | marginal hypotheses/s | accepted | "
+                "survivors of the coarse levels |\n|---|---|---|---:|---:|---:|---:|---:|\n");
+    const std::vector<Pose> can_gt{gt_pose};
+    cascade_rows("LM-O can", *frame, {5}, can_gt, {gpu->get(), cpu.get()}, repeats, first_samples);
+    // The demo's four models at their true poses in the demo frame.
+    auto demo_ds = open_bop_dataset(std::string(HVS_SOURCE_DIR) + "/assets/demo");
+    auto demo_frame = demo_ds ? load_bop_frame(*demo_ds, 1, 1) : Result<Frame>(Error{"no demo"});
+    auto demo_gt = demo_ds ? read_scene_gt(demo_ds->scene_dir(1) + "/scene_gt.json")
+                           : Result<std::map<int, std::vector<BopGtEntry>>>(Error{"no demo"});
+    if (!demo_frame || !demo_gt) return std::fprintf(stderr, "bench_verify: cannot load the demo\n"), 2;
+    std::set<int> ids;
+    std::vector<int> model_ids;
+    std::vector<Pose> poses;
+    for (const BopGtEntry& e : demo_gt->at(1)) ids.insert(e.obj_id), model_ids.push_back(e.obj_id), poses.push_back(e.T_cam_model);
+    auto loaded = pipeline::load_dataset_models(*demo_ds, ids);
+    std::vector<Model> demo_models;
+    for (auto& [id, m] : loaded.models) demo_models.push_back(std::move(m));
+    if (auto prepared = prepare_models_for_verification(demo_models); !prepared)
+      return std::fprintf(stderr, "bench_verify: %s\n", prepared.message().c_str()), 2;
+    RenderModelLibrary demo_lib;
+    for (const Model& m : demo_models)
+      if (!demo_lib.add(m)) return 2;
+    auto demo_cpu = make_cpu_backend(demo_lib, {}, {});
+    auto demo_gpu = make_gpu_backend(**ctx, demo_lib, {}, {});
+    if (!demo_gpu) return std::fprintf(stderr, "bench_verify: %s\n", demo_gpu.message().c_str()), 2;
+    cascade_rows("demo, 4 models", *demo_frame, model_ids, poses, {demo_gpu->get(), demo_cpu.get()}, repeats,
+                 first_samples);
     std::printf("\n");
     if (only_cascade) return 0;
   }
