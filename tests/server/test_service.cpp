@@ -3,6 +3,7 @@
 // scale-out, drain, metrics and uploads are in test_service_ops.cpp).
 #include <atomic>
 #include <cmath>
+#include <map>
 #include <thread>
 
 #include "server/model_store.hpp"
@@ -74,6 +75,21 @@ TEST(Service, DemoSceneMatchesHvsVerifyAndReturnsAValidGlb) {
   for (const auto& v : res.verifications()) {
     EXPECT_GT(v.cues().rendered_px(), 0u);
     EXPECT_THAT(v.detection_id(), HasSubstr("line_"));
+  }
+  // The cascade (on by default, verify/cascade.hpp) rejects decoys coarsely; options.cascade "off" scores every
+  // hypothesis at full resolution, with the same verdicts.
+  std::map<int, bool> accepted_on;
+  int coarse = 0;
+  for (const auto& v : res.verifications()) coarse += v.coarse_stride() > 0, accepted_on[v.index()] = v.accepted();
+  EXPECT_GT(coarse, 0);
+  v1::VerifyRequest off = demo_request();
+  off.mutable_options()->set_cascade("off");
+  v1::VerifyResponse res_off;
+  ASSERT_TRUE(call_verify(*stub, off, &res_off).ok());
+  ASSERT_EQ(res_off.verifications_size(), 11);
+  for (const auto& v : res_off.verifications()) {
+    EXPECT_EQ(v.coarse_stride(), 0) << v.index();
+    EXPECT_EQ(v.accepted(), accepted_on.at(v.index())) << v.index();
   }
   ASSERT_GT(res.scene_glb().size(), 1000u);
   std::ofstream(dir / "scene.glb", std::ios::binary) << res.scene_glb();
