@@ -134,18 +134,22 @@ int main(int argc, char** argv) {
   int repeats = 3, max_n = 10000, naive_max = 1000, only_gpu = 0, cascade_n = 0, cascade_off = 0;
   uint32_t first_samples = CascadeParams{}.first_samples;
   bool only_cascade = false;
-  for (int i = 1; i < argc; ++i)
-    if (!std::strcmp(argv[i], "--only-cascade")) only_cascade = true;
-  for (int i = 1; i + 1 < argc; i += 2) {
-    if (!std::strcmp(argv[i], "--only-cascade")) { --i; continue; }
-    if (!std::strcmp(argv[i], "--cascade-n")) cascade_n = std::atoi(argv[i + 1]);
-    if (!std::strcmp(argv[i], "--cascade-off")) cascade_off = std::atoi(argv[i + 1]);
-    if (!std::strcmp(argv[i], "--first-samples")) first_samples = std::atoi(argv[i + 1]);
-    if (!std::strcmp(argv[i], "--data")) data = argv[i + 1];
-    else if (!std::strcmp(argv[i], "--repeats")) repeats = std::max(1, std::atoi(argv[i + 1]));
-    else if (!std::strcmp(argv[i], "--max-n")) max_n = std::atoi(argv[i + 1]);
-    else if (!std::strcmp(argv[i], "--naive-max-n")) naive_max = std::atoi(argv[i + 1]);
-    else if (!std::strcmp(argv[i], "--only-gpu")) only_gpu = std::atoi(argv[i + 1]);
+  for (int i = 1; i < argc; ++i) {
+    const std::string a = argv[i];
+    if (a == "--only-cascade") {
+      only_cascade = true;
+      continue;
+    }
+    if (i + 1 >= argc) break;
+    const char* v = argv[++i];
+    if (a == "--data") data = v;
+    else if (a == "--repeats") repeats = std::max(1, std::atoi(v));
+    else if (a == "--max-n") max_n = std::atoi(v);
+    else if (a == "--naive-max-n") naive_max = std::atoi(v);
+    else if (a == "--only-gpu") only_gpu = std::atoi(v);
+    else if (a == "--cascade-n") cascade_n = std::atoi(v);
+    else if (a == "--cascade-off") cascade_off = std::atoi(v);
+    else if (a == "--first-samples") first_samples = static_cast<uint32_t>(std::atoi(v));
   }
   auto ds = open_bop_dataset(data + "/bop_lmo_sample");
   if (!ds) return std::fprintf(stderr, "bench_verify: %s\n", ds.message().c_str()), 2;
@@ -181,9 +185,8 @@ int main(int argc, char** argv) {
     vp.cascade.enabled = cascade_off == 0;
     vp.cascade.first_samples = first_samples;
     const auto hyps = within(gt_pose, 5, cascade_n, 30, 15, 77);
-    double t = 0;
     size_t accepted = 0;
-    t = median_seconds(1, [&] {
+    const double t = median_seconds(1, [&] {
       auto r = verify_hypotheses(**gpu, *frame, hyps, vp);
       if (r) accepted = std::count_if(r->begin(), r->end(), [](const HypothesisResult& x) { return x.verdict.accepted; });
     });

@@ -68,11 +68,11 @@ CascadeOutcome run_cascade(EvidenceBackend& backend, const Frame& frame, const s
   out.stride.assign(n, 0);
   out.evidence.resize(n);
   out.verdict.resize(n);
-  auto all_survive = [&] {
+  auto all_survive = [&]() -> CascadeOutcome {
     out.survivors.clear();
     for (size_t i = 0; i < n; ++i) out.survivors.push_back(static_cast<int>(i));
     std::fill(out.stride.begin(), out.stride.end(), 0);
-    return out;
+    return std::move(out);
   };
   if (!params.cascade.enabled || n == 0) return all_survive();
 

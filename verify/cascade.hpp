@@ -63,6 +63,16 @@ CascadeOutcome run_cascade(EvidenceBackend& backend, const Frame& frame, const s
 namespace detail {
 /// The survivors' hypotheses, in their order.
 std::vector<Hypothesis> survivors_of(const std::vector<Hypothesis>& hyps, const CascadeOutcome& c);
+/// `score` (a backend's score or score_scene) on the survivors. When that fails on a subset, the error comes from
+/// scoring every hypothesis again, so that it names the request's hypothesis index.
+template <class Score>
+auto score_survivors(const std::vector<Hypothesis>& hyps, const CascadeOutcome& c, Score&& score) {
+  const std::vector<Hypothesis> todo = survivors_of(hyps, c);
+  auto scored = score(todo);
+  if (!scored && todo.size() != hyps.size())
+    if (auto whole = score(hyps); !whole) return whole;
+  return scored;
+}
 /// Evidence per request index: the survivors' (full resolution, in survivor order) and the coarse rejections'.
 std::vector<HypothesisEvidence> merge_evidence(std::vector<HypothesisEvidence>&& survivors, CascadeOutcome& c);
 /// The coarse rejections' verdicts over those judge_all gave (results still in request order).

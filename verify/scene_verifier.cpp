@@ -42,17 +42,15 @@ Result<SceneVerification> verify_scene(EvidenceBackend& backend, const RenderMod
   // The cascade's rejections are never candidates: the cells of the survivors alone are those of every hypothesis
   // with the non-candidates' entries removed, which is all the search reads (verify/scene.cpp only_candidates).
   CascadeOutcome cascade = run_cascade(backend, frame, hyps, params);
-  const std::vector<Hypothesis> todo = detail::survivors_of(hyps, cascade);
-  auto measured = backend.score_scene(*observed, todo, used.compose);
-  if (!measured) {
-    if (todo.size() != hyps.size())  // the error again, naming the request's hypothesis
-      if (auto whole = backend.score_scene(*observed, hyps, used.compose); !whole) return whole.error();
-    return measured.error();
-  }
-  if (measured->evidence.size() != todo.size())
+  auto measured = detail::score_survivors(hyps, cascade, [&](const std::vector<Hypothesis>& h) {
+    return backend.score_scene(*observed, h, used.compose);
+  });
+  if (!measured) return measured.error();
+  const size_t survivors = cascade.survivors.size();
+  if (measured->evidence.size() != survivors)
     return Error{"evidence backend returned " + std::to_string(measured->evidence.size()) + " results for " +
-                 std::to_string(todo.size()) + " hypotheses"};
-  if (todo.size() != hyps.size()) remap_cells(measured->cells, cascade.survivors, hyps.size());
+                 std::to_string(survivors) + " hypotheses"};
+  if (survivors != hyps.size()) remap_cells(measured->cells, cascade.survivors, hyps.size());
   std::vector<HypothesisEvidence> evidence = detail::merge_evidence(std::move(measured->evidence), cascade);
   std::vector<uint32_t> rendered(hyps.size());
   for (size_t i = 0; i < hyps.size(); ++i) rendered[i] = evidence[i].rendered_px;

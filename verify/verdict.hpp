@@ -8,19 +8,8 @@
 
 namespace hvs {
 
-// Defaults chosen once on the real samples of ../shared/data with the CPU backend (tests/verify/test_verify_real:
-// LM-O scene 2 image 3, the can at 0.97 m, Kinect v1; YCB-V test 1/1 and 2/2, 7 objects at 0.54-0.86 m, Xtion)
-// and the label box (tests/verify/test_sites). Fractions at the GT vs. the perturbed poses the tests reject
-// (turns of 20 / 30 degrees about the camera and model axes, shifts of 2 / 3 cm, moves toward the camera):
-//   conflict fraction   GT: LM-O 0.169 (Kinect v1 does not see the thin handle), YCB-V 0.004-0.027
-//                       perturbed: >= 0.198 (sugar box moved 3 cm along its face), typically 0.3-1.0
-//   inlier fraction     GT: 0.82 (mug, 13 % depth holes; LM-O 0.82) ... 0.96
-//   hue consistency     GT: 0.65 (master chef can: frame 2's camera colours are shifted ~30 degrees) ... 0.94
-//   site NCC (label box, synthetic) true pose >= 0.86, label turned by 180 degrees: min -0.41 (hand-placed
-//                       sites) / -0.39 (select_sites)
-// Blind spots on these data: turns about the symmetry axis of round bodies (can, mug, pitcher).
 /// The coarse-to-fine cascade of verify/cascade.hpp: each hypothesis is scored first on a bounded number of tile
-/// samples and rejected there only when a fraction is beyond its threshold by the sampling margin; the others are
+/// samples and rejected there only when a depth fraction is beyond its threshold by the sampling margin; the others are
 /// scored on four times as many samples, and so on up to every pixel (VerifyParams::pixel_stride).
 struct CascadeParams {
   bool enabled = true;             ///< off: every hypothesis is scored at full resolution
@@ -34,6 +23,17 @@ struct CascadeParams {
   Status validate() const;  ///< the message names the field
 };
 
+// Defaults chosen once on the real samples of ../shared/data with the CPU backend (tests/verify/test_verify_real:
+// LM-O scene 2 image 3, the can at 0.97 m, Kinect v1; YCB-V test 1/1 and 2/2, 7 objects at 0.54-0.86 m, Xtion)
+// and the label box (tests/verify/test_sites). Fractions at the GT vs. the perturbed poses the tests reject
+// (turns of 20 / 30 degrees about the camera and model axes, shifts of 2 / 3 cm, moves toward the camera):
+//   conflict fraction   GT: LM-O 0.169 (Kinect v1 does not see the thin handle), YCB-V 0.004-0.027
+//                       perturbed: >= 0.198 (sugar box moved 3 cm along its face), typically 0.3-1.0
+//   inlier fraction     GT: 0.82 (mug, 13 % depth holes; LM-O 0.82) ... 0.96
+//   hue consistency     GT: 0.65 (master chef can: frame 2's camera colours are shifted ~30 degrees) ... 0.94
+//   site NCC (label box, synthetic) true pose >= 0.86, label turned by 180 degrees: min -0.41 (hand-placed
+//                       sites) / -0.39 (select_sites)
+// Blind spots on these data: turns about the symmetry axis of round bodies (can, mug, pitcher).
 struct VerifyParams {
   EvidenceParams evidence;            ///< per-pixel tolerances (depth th(z), saturation, NCC window), evidence.hpp
   uint32_t min_visible_px = 150;      ///< fewer measured visible pixels -> NotVisible [px]

@@ -147,16 +147,12 @@ Result<std::vector<HypothesisResult>> verify_hypotheses(EvidenceBackend& backend
   auto observed = prepare_observed(frame, params.pixel_stride, params.evidence.holes);
   if (!observed) return observed.error();
   CascadeOutcome cascade = run_cascade(backend, frame, hyps, params);
-  const std::vector<Hypothesis> todo = detail::survivors_of(hyps, cascade);
-  auto evidence = backend.score(*observed, todo);
-  if (!evidence) {
-    if (todo.size() != hyps.size())  // the error again, naming the request's hypothesis
-      if (auto whole = backend.score(*observed, hyps); !whole) return whole.error();
-    return evidence.error();
-  }
-  if (evidence->size() != todo.size())
+  auto evidence = detail::score_survivors(
+      hyps, cascade, [&](const std::vector<Hypothesis>& h) { return backend.score(*observed, h); });
+  if (!evidence) return evidence.error();
+  if (evidence->size() != cascade.survivors.size())
     return Error{"evidence backend returned " + std::to_string(evidence->size()) + " results for " +
-                 std::to_string(todo.size()) + " hypotheses"};
+                 std::to_string(cascade.survivors.size()) + " hypotheses"};
 
   std::vector<HypothesisResult> results =
       detail::judge_all(detail::merge_evidence(std::move(evidence).value(), cascade), hyps, params);
