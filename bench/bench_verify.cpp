@@ -2,10 +2,11 @@
 // around its ground-truth pose: the GPU batch path (GpuScorer: tiles rendered and scored in place, counters
 // read back), the CPU reference (CpuRenderer tiles + score_tile), and a naive path (one full-frame render
 // read back per hypothesis, compared on the CPU). Same hypotheses for all three, in one run.
-// The cascade (verify/cascade.hpp) section: verify_hypotheses with the cascade on and off, GPU and CPU reference, for
-// hypotheses within 30 degrees / 15 mm of the truth; marginal rate (5,000 vs 50 hypotheses) and the survivors.
+// The cascade (verify/cascade.hpp) section: verify_hypotheses with the cascade on and off, GPU (coarse levels as
+// CoarseBackend::Auto picks, and on the device) and CPU reference, for hypotheses within 30 degrees / 15 mm of the
+// truth; marginal rate (5,000 vs 50 hypotheses) and the survivors.
 // Usage: bench_verify [--data DIR] [--repeats R] [--max-n N] [--naive-max-n N] [--only-gpu N] [--only-cascade]
-//                     [--cascade-n N] [--cascade-off 0|1] [--first-samples N]
+//                     [--cascade-n N] [--cascade-off 0|1] [--coarse-backend auto|device|cpu] [--first-samples N]
 #include <algorithm>
 #include <chrono>
 #include <cmath>
@@ -80,17 +81,31 @@ std::vector<Hypothesis> around_all(const std::vector<int>& model_ids, const std:
   return out;
 }
 
-/// Rows of the cascade table for one frame: each backend, cascade on and off, 50 and 5,000 hypotheses.
+/// Rows of the cascade table for one frame: the GPU backend with its coarse levels on the CPU reference (the
+/// default on a software device) and on the device itself, the CPU reference; cascade on and off; 50 and 5,000
+/// hypotheses.
 void cascade_rows(const char* name, const Frame& frame, const std::vector<int>& model_ids,
-                  const std::vector<Pose>& poses, const std::vector<EvidenceBackend*>& backends, int repeats,
+                  const std::vector<Pose>& poses, EvidenceBackend& gpu, EvidenceBackend& cpu, int repeats,
                   uint32_t first_samples) {
   const auto few = around_all(model_ids, poses, 50, 11), many = around_all(model_ids, poses, 5000, 12);
-  for (size_t bi = 0; bi < backends.size(); ++bi) {
-    EvidenceBackend* b = backends[bi];
+  struct Config {
+    EvidenceBackend* backend;
+    CoarseBackend coarse;
+    const char* label;
+  };
+  const bool same = &gpu.coarse_backend(CoarseBackend::Auto) == &gpu;
+  const Config configs[] = {
+      {&gpu, CoarseBackend::Auto, same ? "GPU (auto: every level)" : "GPU (auto: coarse levels on the CPU reference)"},
+      {&gpu, CoarseBackend::Device, "GPU, every level on the device"},
+      {&cpu, CoarseBackend::Auto, "CPU reference"}};
+  for (const Config& config : configs) {
+    EvidenceBackend* b = config.backend;
     for (bool on : {true, false}) {
+      if (!on && config.coarse != CoarseBackend::Auto) continue;  // without the cascade there are no coarse levels
       VerifyParams vp;
       vp.cascade.enabled = on;
       vp.cascade.first_samples = first_samples;
+      vp.cascade.coarse_backend = config.coarse;
       size_t accepted = 0;
       auto run = [&](const std::vector<Hypothesis>& h) {
         auto r = verify_hypotheses(*b, frame, h, vp);
@@ -107,8 +122,7 @@ void cascade_rows(const char* name, const Frame& frame, const std::vector<int>& 
         if (c.scored[k])
           levels += (levels.empty() ? "" : ", ") + std::to_string(c.scored[k]) + " -> " +
                     std::to_string(c.scored[k] - c.rejected[k]);
-      std::printf("| %s | %s | %s | %.1f | %.1f | %.0f | %zu | %.3f (%s) |\n", name,
-                  bi + 1 == backends.size() ? "CPU reference" : "GPU", on ? "on" : "off", t50 * 1e3, t5k * 1e3,
+      std::printf("| %s | %s | %s | %.1f | %.1f | %.0f | %zu | %.3f (%s) |\n", name, config.label, on ? "on" : "off", t50 * 1e3, t5k * 1e3,
                   4950 / (t5k - t50), accepted, static_cast<double>(c.survivors.size()) / many.size(),
                   on ? levels.c_str() : "-");
     }
@@ -133,6 +147,7 @@ int main(int argc, char** argv) {
   std::string data = HVS_SHARED_DATA;
   int repeats = 3, max_n = 10000, naive_max = 1000, only_gpu = 0, cascade_n = 0, cascade_off = 0;
   uint32_t first_samples = CascadeParams{}.first_samples;
+  CoarseBackend coarse = CascadeParams{}.coarse_backend;
   bool only_cascade = false;
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
@@ -150,6 +165,13 @@ int main(int argc, char** argv) {
     else if (a == "--cascade-n") cascade_n = std::atoi(v);
     else if (a == "--cascade-off") cascade_off = std::atoi(v);
     else if (a == "--first-samples") first_samples = static_cast<uint32_t>(std::atoi(v));
+    else if (a == "--coarse-backend") {
+      const std::string b = v;
+      if (b == "auto") coarse = CoarseBackend::Auto;
+      else if (b == "device") coarse = CoarseBackend::Device;
+      else if (b == "cpu") coarse = CoarseBackend::Cpu;
+      else return std::fprintf(stderr, "bench_verify: --coarse-backend auto|device|cpu, got %s\n", v), 2;
+    }
   }
   auto ds = open_bop_dataset(data + "/bop_lmo_sample");
   if (!ds) return std::fprintf(stderr, "bench_verify: %s\n", ds.message().c_str()), 2;
@@ -184,14 +206,16 @@ int main(int argc, char** argv) {
     VerifyParams vp;
     vp.cascade.enabled = cascade_off == 0;
     vp.cascade.first_samples = first_samples;
+    vp.cascade.coarse_backend = coarse;
     const auto hyps = within(gt_pose, 5, cascade_n, 30, 15, 77);
     size_t accepted = 0;
     const double t = median_seconds(1, [&] {
       auto r = verify_hypotheses(**gpu, *frame, hyps, vp);
       if (r) accepted = std::count_if(r->begin(), r->end(), [](const HypothesisResult& x) { return x.verdict.accepted; });
     });
-    std::printf("verify_hypotheses, GPU, cascade %s, N = %d: %.3f s, %.0f hypotheses/s, %zu accepted\n",
-                vp.cascade.enabled ? "on" : "off", cascade_n, t, cascade_n / t, accepted);
+    std::printf("verify_hypotheses, GPU, cascade %s (coarse levels: %s), N = %d: %.3f s, %.0f hypotheses/s, %zu "
+                "accepted\n",
+                vp.cascade.enabled ? "on" : "off", coarse_backend_name(coarse), cascade_n, t, cascade_n / t, accepted);
     return 0;
   }
   {
@@ -201,7 +225,7 @@ int main(int argc, char** argv) {
     std::printf("| frame | backend | cascade | 50 hyps [ms] | 5,000 hyps [ms] | marginal hypotheses/s | accepted | "
                 "survivors of the coarse levels |\n|---|---|---|---:|---:|---:|---:|---:|\n");
     const std::vector<Pose> can_gt{gt_pose};
-    cascade_rows("LM-O can", *frame, {5}, can_gt, {gpu->get(), cpu.get()}, repeats, first_samples);
+    cascade_rows("LM-O can", *frame, {5}, can_gt, **gpu, *cpu, repeats, first_samples);
     // The demo's four models at their true poses in the demo frame.
     auto demo_ds = open_bop_dataset(std::string(HVS_SOURCE_DIR) + "/assets/demo");
     auto demo_frame = demo_ds ? load_bop_frame(*demo_ds, 1, 1) : Result<Frame>(Error{"no demo"});
@@ -223,7 +247,7 @@ int main(int argc, char** argv) {
     auto demo_cpu = make_cpu_backend(demo_lib, {}, {});
     auto demo_gpu = make_gpu_backend(**ctx, demo_lib, {}, {});
     if (!demo_gpu) return std::fprintf(stderr, "bench_verify: %s\n", demo_gpu.message().c_str()), 2;
-    cascade_rows("demo, 4 models", *demo_frame, model_ids, poses, {demo_gpu->get(), demo_cpu.get()}, repeats,
+    cascade_rows("demo, 4 models", *demo_frame, model_ids, poses, **demo_gpu, *demo_cpu, repeats,
                  first_samples);
     std::printf("\n");
     if (only_cascade) return 0;

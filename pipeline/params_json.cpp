@@ -51,6 +51,8 @@ struct Writer {
       out[name] = search_name(v);
     } else if constexpr (std::is_same_v<T, CollisionTest>) {
       out[name] = collision_test_name(v);
+    } else if constexpr (std::is_same_v<T, CoarseBackend>) {
+      out[name] = coarse_backend_name(v);
     } else if constexpr (std::is_same_v<T, std::optional<Plane>>) {
       if (!v) out[name] = nullptr;
       else out[name] = {{"normal", {v->normal.x(), v->normal.y(), v->normal.z()}}, {"d", v->d}};
@@ -101,6 +103,11 @@ struct Reader {
       if (j == "solid") v = CollisionTest::Solid;
       else if (j == "shrunk_box") v = CollisionTest::ShrunkBox;
       else return fail(name, "expected \"solid\" or \"shrunk_box\", got " + j.dump());
+    } else if constexpr (std::is_same_v<T, CoarseBackend>) {
+      if (j == "auto") v = CoarseBackend::Auto;
+      else if (j == "device") v = CoarseBackend::Device;
+      else if (j == "cpu") v = CoarseBackend::Cpu;
+      else return fail(name, "expected \"auto\", \"device\" or \"cpu\", got " + j.dump());
     } else if constexpr (std::is_same_v<T, std::optional<Plane>>) {
       if (j.is_null()) {
         v.reset();
@@ -181,6 +188,7 @@ void visit(F& f, CascadeParams& p) {
   f("first_samples", p.first_samples);
   f("z", p.z);
   f("min_samples", p.min_samples);
+  f("coarse_backend", p.coarse_backend);
 }
 
 template <class F>

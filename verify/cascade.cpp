@@ -80,6 +80,7 @@ CascadeOutcome run_cascade(EvidenceBackend& backend, const Frame& frame, const s
   std::vector<long> area(n, 0);
   for (size_t i = 0; i < n; ++i)
     if (auto roi = backend.tile_roi(camera, hyps[i])) area[i] = roi->area();
+  EvidenceBackend& coarse = backend.coarse_backend(params.cascade.coarse_backend);
   std::vector<int> alive, last(n, 1 << 20);  // last: stride of the previous level scored
   for (size_t i = 0; i < n; ++i) alive.push_back(static_cast<int>(i));
   std::map<int, ObservedFrame> grids;  // stride -> the frame sampled to it
@@ -107,7 +108,7 @@ CascadeOutcome run_cascade(EvidenceBackend& backend, const Frame& frame, const s
       std::vector<Hypothesis> batch;
       batch.reserve(members.size());
       for (int i : members) batch.push_back(hyps[i]);
-      auto scored = backend.score(it->second, batch);
+      auto scored = coarse.score(it->second, batch);
       if (!scored || scored->size() != batch.size()) return all_survive();
       out.scored.back() += members.size();
       for (size_t k = 0; k < members.size(); ++k) {

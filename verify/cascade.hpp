@@ -29,6 +29,11 @@
 // The hue is not tested coarsely: a coarse level renders a coarser level of detail, whose vertex colours are
 // averages, and on the YCB-V potted meat can that lowers the hue consistency by 0.05-0.1 at stride 3, a
 // systematic error of up to 7 standard errors that no sampling margin covers.
+//
+// Backend. The coarse levels are scored by EvidenceBackend::coarse_backend(CascadeParams::coarse_backend): on a
+// hardware GPU the backend itself; on a software Vulkan device (lavapipe) by default the CPU reference, whose fixed
+// cost per tile is lower where tiles are small (bench/README.md). Vulkan's raster differs from the CPU reference's
+// on silhouette pixels; the test checks the bound between a Vulkan full level and both kinds of coarse level too.
 #include <optional>
 #include <vector>
 

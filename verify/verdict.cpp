@@ -54,6 +54,15 @@ Status CascadeParams::validate() const {
   return {};
 }
 
+const char* coarse_backend_name(CoarseBackend b) {
+  switch (b) {
+    case CoarseBackend::Auto: return "auto";
+    case CoarseBackend::Device: return "device";
+    case CoarseBackend::Cpu: return "cpu";
+  }
+  return "?";
+}
+
 const char* reason_name(RejectReason r) {
   switch (r) {
     case RejectReason::None: return "accepted";

@@ -11,6 +11,14 @@ namespace hvs {
 /// The coarse-to-fine cascade of verify/cascade.hpp: each hypothesis is scored first on a bounded number of tile
 /// samples and rejected there only when a depth fraction is beyond its threshold by the sampling margin; the others are
 /// scored on four times as many samples, and so on up to every pixel (VerifyParams::pixel_stride).
+/// Which backend scores the cascade's coarse levels (EvidenceBackend::coarse_backend).
+enum class CoarseBackend {
+  Auto,    ///< the CPU reference where the backend runs on a software Vulkan device (lavapipe), else the backend
+  Device,  ///< the backend itself, every level
+  Cpu,     ///< the CPU reference (render/cpu_renderer.hpp), whatever the backend
+};
+const char* coarse_backend_name(CoarseBackend b);  ///< "auto", "device", "cpu"
+
 struct CascadeParams {
   bool enabled = true;             ///< off: every hypothesis is scored at full resolution
   uint32_t first_samples = 1024;   ///< tile samples (ROI area / stride^2) at most at the first level
@@ -19,6 +27,10 @@ struct CascadeParams {
   double z = 4.0;
   /// A fraction over fewer samples than this never rejects coarsely (its standard error is not small).
   uint32_t min_samples = 64;
+  /// Auto: on lavapipe the coarse levels go to the CPU reference. Their tiles are small, and lavapipe's cost per
+  /// tile is a floor (about 42 us at stride 8 against 18 us for the CPU reference, bench/README.md). Both compute
+  /// the same evidence (tests compare them), so the choice changes the time, not the verdicts.
+  CoarseBackend coarse_backend = CoarseBackend::Auto;
 
   Status validate() const;  ///< the message names the field
 };

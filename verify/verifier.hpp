@@ -45,6 +45,12 @@ class EvidenceBackend {
   /// The frame-pixel ROI that a hypothesis's tile would have (render/renderer.hpp hypothesis_roi); nullopt when it
   /// is out of view or names an unknown model. The cascade sizes its levels from it (verify/cascade.hpp).
   virtual std::optional<Rect> tile_roi(const Camera& camera, const Hypothesis& h) const = 0;
+  /// The backend that scores the cascade's coarse levels (verify/cascade.hpp): this one, or a CPU reference on the
+  /// same models and parameters that this backend owns (CoarseBackend). The CPU reference returns itself.
+  virtual EvidenceBackend& coarse_backend(CoarseBackend choice) {
+    (void)choice;
+    return *this;
+  }
 };
 
 /// CPU reference backend: CpuRenderer tiles + score_tile.

@@ -29,13 +29,15 @@ TEST(PipelineParams, TheDefaultsGoOutAndComeBackUnchanged) {
 
 TEST(PipelineParams, APartialDocumentChangesOnlyItsFields) {
   RecognizeSettings s;
-  const json doc = json::parse(R"({"verify": {"min_inlier_fraction": 0.9},
+  const json doc = json::parse(R"({"verify": {"min_inlier_fraction": 0.9, "cascade": {"coarse_backend": "device"}},
                                    "scene": {"support": {"normal": [0, -2, 0], "d": 1.0}},
                                    "search": {"method": "greedy"},
                                    "recognize": {"cluster": {"min_points": 200}, "explain_rounds": 1}})");
   ASSERT_TRUE(apply_settings_json(doc, s).ok());
   EXPECT_EQ(s.verify.min_inlier_fraction, 0.9);
   EXPECT_EQ(s.verify.max_conflict_fraction, VerifyParams{}.max_conflict_fraction);
+  EXPECT_EQ(s.verify.cascade.coarse_backend, CoarseBackend::Device);
+  EXPECT_EQ(s.verify.cascade.first_samples, CascadeParams{}.first_samples);
   ASSERT_TRUE(s.scene.support.has_value());
   EXPECT_NEAR(s.scene.support->normal.y(), -1.0, 1e-12);  // normalised, d with it
   EXPECT_NEAR(s.scene.support->d, 0.5, 1e-12);
@@ -63,6 +65,8 @@ TEST(PipelineParams, MistakesAreRefusedNamingTheFieldAndChangeNothing) {
       {R"({"verify": {"min_inlier_fraction": 1.5}})", "min_inlier_fraction"},  // validate(): out of [0, 1]
       {R"({"recognize": {"cluster": {"tolerance_m": -1}}})", "recognize: cluster: "},
       {R"({"scene": {"collision_test": "mesh"}})", "scene.collision_test: expected \"solid\" or \"shrunk_box\""},
+      {R"({"verify": {"cascade": {"coarse_backend": "gpu"}}})",
+       "verify.cascade.coarse_backend: expected \"auto\", \"device\" or \"cpu\""},
       {R"({"scene": {"max_interpenetration_m": -0.001}})", "max_interpenetration_m must be finite and >= 0"},
       {R"({"scene": {"thin_part_fraction": 0}})", "thin_part_fraction must be in (0, 1]"},
       {R"({"verify": {"evidence": {"holes": {"projector_baseline_m": -1}}}})", "holes: DepthHoleRules: projector_baseline_m must be finite and >= 0"},

@@ -5,8 +5,10 @@
 #include <random>
 
 #include "render/observed.hpp"
+#include "render/vk_context.hpp"
 #include "tests/support/bop_scene.hpp"
 #include "verify/cascade.hpp"
+#include "verify/gpu_backend.hpp"
 
 namespace hvs {
 namespace {
@@ -96,11 +98,15 @@ struct Measured {
   double worst_any = 0;  // largest |coarse - full| in sqrt(v(t) / n), wherever the full level stands
 };
 
-Measured measure(const test::Scene& scene, int per_object, unsigned seed) {
+/// `full` scores the full level and `coarse` the coarse ones; both the CPU reference when null.
+Measured measure(const test::Scene& scene, int per_object, unsigned seed, EvidenceBackend* full_backend = nullptr,
+                 EvidenceBackend* coarse_backend = nullptr) {
   Measured out;
   VerifyParams params;
   params.cascade.enabled = false;
-  auto backend = make_cpu_backend(scene.lib, {}, params.evidence);
+  auto cpu = make_cpu_backend(scene.lib, {}, params.evidence);
+  EvidenceBackend* backend = full_backend ? full_backend : cpu.get();
+  EvidenceBackend* coarse_scorer = coarse_backend ? coarse_backend : cpu.get();
   std::vector<Hypothesis> hyps;
   std::mt19937 rng(seed);
   std::normal_distribution<double> g(0, 1);
@@ -134,7 +140,7 @@ Measured measure(const test::Scene& scene, int per_object, unsigned seed) {
       const int s = cascade_stride(roi->area(), level, 1, params.cascade);
       if (s == 0) break;
       auto obs = prepare_observed(scene.frame, s, params.evidence.holes);
-      auto coarse = backend->score(*obs, {hyps[i]});
+      auto coarse = coarse_scorer->score(*obs, {hyps[i]});
       EXPECT_TRUE(coarse);
       if (!coarse) return out;
       const HypothesisEvidence& c = (*coarse)[0];
@@ -192,6 +198,29 @@ TEST(CascadeBoundOnRealFrames, YcbvFrames) {
   for (int f : {1, 2}) {
     auto scene = test::Scene::load("ycbv_sample", f, f);
     expect_bound(measure(*scene, 40, 10 + f), "ycbv_" + std::to_string(f));
+  }
+}
+
+// On a software Vulkan device (lavapipe, as here) the GPU backend hands the coarse levels to the CPU reference
+// (CoarseBackend::Auto), whose raster differs from Vulkan's on silhouette pixels: the bound holds between the two,
+// and between Vulkan's own coarse and full levels (CoarseBackend::Device).
+TEST(CascadeBoundOnRealFrames, VulkanFullLevelWithCpuOrVulkanCoarseLevels) {
+  auto ctx = vk::Context::create();
+  ASSERT_TRUE(ctx.ok()) << ctx.message();
+  auto lmo = test::Scene::load("bop_lmo_sample", 2, 3);
+  auto ycbv = test::Scene::load("ycbv_sample", 2, 2);
+  for (const test::Scene* scene : {&*lmo, &*ycbv}) {
+    const bool is_lmo = scene == &*lmo;
+    auto gpu = make_gpu_backend(**ctx, scene->lib, {}, {});
+    ASSERT_TRUE(gpu.ok()) << gpu.message();
+    EvidenceBackend& automatic = (*gpu)->coarse_backend(CoarseBackend::Auto);
+    EXPECT_EQ(&(*gpu)->coarse_backend(CoarseBackend::Device), gpu->get());
+    EXPECT_EQ(&(*gpu)->coarse_backend(CoarseBackend::Cpu), &automatic) << "one CPU reference, made once";
+    if ((*ctx)->info().type == VK_PHYSICAL_DEVICE_TYPE_CPU) EXPECT_NE(&automatic, gpu->get());
+    else EXPECT_EQ(&automatic, gpu->get()) << "a hardware GPU scores every level";
+    const std::string name = is_lmo ? "lmo" : "ycbv_2";
+    expect_bound(measure(*scene, is_lmo ? 100 : 30, 21, gpu->get(), &automatic), name + "_vulkan_auto");
+    expect_bound(measure(*scene, is_lmo ? 100 : 30, 22, gpu->get(), gpu->get()), name + "_vulkan_device");
   }
 }
 
