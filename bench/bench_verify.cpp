@@ -122,7 +122,8 @@ void cascade_rows(const char* name, const Frame& frame, const std::vector<int>& 
         if (c.scored[k])
           levels += (levels.empty() ? "" : ", ") + std::to_string(c.scored[k]) + " -> " +
                     std::to_string(c.scored[k] - c.rejected[k]);
-      std::printf("| %s | %s | %s | %.1f | %.1f | %.0f | %zu | %.3f (%s) |\n", name, config.label, on ? "on" : "off", t50 * 1e3, t5k * 1e3,
+      std::printf("| %s | %s | %s | %.1f | %.1f | %.0f | %zu | %.3f (%s) |\n", name,
+                  on || b == &cpu ? config.label : "GPU", on ? "on" : "off", t50 * 1e3, t5k * 1e3,
                   4950 / (t5k - t50), accepted, static_cast<double>(c.survivors.size()) / many.size(),
                   on ? levels.c_str() : "-");
     }
