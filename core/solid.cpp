@@ -190,6 +190,7 @@ void SolidModel::prepare() const {
       if (!t) t = 1, g->surface.push_back(p);
     }
     grid_ = std::move(g);
+    prepared_.store(true, std::memory_order_release);
   });
 }
 

@@ -11,6 +11,7 @@
 // deeper cells just count as "deep inside".
 #include <Eigen/Core>
 
+#include <atomic>
 #include <memory>
 #include <mutex>
 #include <vector>
@@ -53,6 +54,8 @@ class SolidModel {
   double thickness() const;
   /// Builds the grid now (it is otherwise built by the first query); thread-safe.
   void prepare() const;
+  /// Whether the grid is built (by prepare() or a query).
+  bool prepared() const { return prepared_.load(std::memory_order_acquire); }
 
  private:
   SolidModel() = default;
@@ -66,6 +69,7 @@ class SolidModel {
   OrientedBox obb_;  ///< a point set's solid is closed by it
   mutable std::once_flag once_;
   mutable std::unique_ptr<Grid> grid_;
+  mutable std::atomic<bool> prepared_{false};
 };
 
 }  // namespace hvs

@@ -425,6 +425,7 @@ Result<std::unique_ptr<RecognitionModels>> prepare_recognition_models(std::map<i
       out->problems[m.id] = s.message();
       out->models.erase(m.id);
     }
+  out->library.prepare_solids();  // model preparation, not the first frame's verification
   std::vector<const Model*> list;
   for (const auto& [id, m] : out->models) list.push_back(&m);
   out->match = prepare_match_models(list, p, &out->problems);

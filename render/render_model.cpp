@@ -149,6 +149,11 @@ Status RenderModelLibrary::add(const Model& model, const LodParams& params) {
   return {};
 }
 
+void RenderModelLibrary::prepare_solids() const {
+  for (const auto& [id, m] : models_)
+    if (m->solid) m->solid->prepare();  // each grid is built in parallel itself
+}
+
 const RenderModel* RenderModelLibrary::find(int model_id) const {
   auto it = models_.find(model_id);
   return it == models_.end() ? nullptr : it->second.get();

@@ -63,6 +63,9 @@ class RenderModelLibrary {
   Status add(const Model& model, const LodParams& params = {});
   const RenderModel* find(int model_id) const;
   const std::map<int, std::unique_ptr<RenderModel>>& all() const { return models_; }
+  /// Builds every model's solid grid now (RenderModel::solid; otherwise the first collision query builds it, inside
+  /// the first verification that needs it). For a library prepared once and used for many frames.
+  void prepare_solids() const;
 
  private:
   std::map<int, std::unique_ptr<RenderModel>> models_;

@@ -31,6 +31,7 @@ Result<std::shared_ptr<ModelSet>> make_set(std::map<int, StoredModel> models, ui
     for (const CorrelationSite& c : s.model.sites) s.site_names.push_back(c.name);
     if (Status st = set->library.add(s.model); !st) return Error{s.path + ": " + st.message()};
   }
+  set->library.prepare_solids();  // at load, not in the first request that checks a collision
   set->models = std::move(models);
   return set;
 }

@@ -17,6 +17,7 @@
 #include "core/bop.hpp"
 #include "core/kdtree.hpp"
 #include "core/solid.hpp"
+#include "render/render_model.hpp"
 #include "verify/collision.hpp"
 #include "verify/scene.hpp"
 
@@ -69,9 +70,9 @@ Gap gap(const KdTree& tree, const Shape& a, const Shape& b, const Pose& Tb) {
     const Eigen::Vector3f q = (Tb * p.cast<double>()).cast<float>();
     // Points more than 5 mm outside a's box are farther than the gaps this test looks at.
     if ((q.array() < (a.lo - margin).array()).any() || (q.array() > (a.hi + margin).array()).any()) continue;
-    size_t k;
-    float d2;
-    tree.nearest(q, k, d2);
+    size_t k = 0;
+    float d2 = 0;
+    if (!tree.nearest(q, k, d2)) continue;
     if (std::sqrt(static_cast<double>(d2)) < g.d) g.d = std::sqrt(static_cast<double>(d2)), g.on_a = a.dense[k], g.on_b = q;
   }
   return g;
@@ -181,6 +182,33 @@ TEST(SolidCollision, TheYcbvGroundTruthPairsDoNotInterpenetrate) {
     EXPECT_LE(p.depth_m, kTolerance) << "obj " << p.obj_a << " / " << p.obj_b;
   }
   EXPECT_GE(pairs.size(), 6u);
+}
+
+// Model preparation builds the grids (RenderModelLibrary::prepare_solids, used by recognize's and the server's model
+// loading), so the first frame's verification does not; the grid is the one the first query would have built.
+TEST(SolidCollision, ALibraryPreparesEveryModelsGridUpFront) {
+  RenderModelLibrary lib;
+  std::vector<std::shared_ptr<SolidModel>> lazy;
+  for (int obj : {1, 3, 8}) {
+    Shape s = shape(kData + "/ycbv_sample", obj);
+    ASSERT_TRUE(lib.add(s.model).ok());
+    lazy.push_back(s.solid);
+  }
+  for (const auto& [id, m] : lib.all()) {
+    ASSERT_TRUE(m->solid) << id;
+    EXPECT_FALSE(m->solid->prepared()) << id;
+  }
+  lib.prepare_solids();
+  size_t k = 0;
+  for (const auto& [id, m] : lib.all()) {
+    EXPECT_TRUE(m->solid->prepared()) << id;
+    EXPECT_FALSE(lazy[k]->prepared()) << id;
+    const Eigen::Vector3d p = m->solid->surface().front().cast<double>() + Eigen::Vector3d(0.002, -0.001, 0.003);
+    EXPECT_EQ(m->solid->distance(p), lazy[k]->distance(p)) << id;  // the query builds the lazy one: the same grid
+    EXPECT_TRUE(lazy[k]->prepared()) << id;
+    EXPECT_EQ(m->solid->interior().size(), lazy[k]->interior().size()) << id;
+    ++k;
+  }
 }
 
 TEST(SolidCollision, TheBenchmarksGroundTruthPairsDoNotInterpenetrate) {
