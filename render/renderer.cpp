@@ -17,6 +17,12 @@ Status RenderParams::validate() const {
   return {};
 }
 
+std::optional<Rect> hypothesis_roi(const Camera& camera, const RenderModelLibrary& library, const Hypothesis& h,
+                                   const RenderParams& params) {
+  const RenderModel* m = library.find(h.model_id);
+  return m ? hypothesis_roi(camera, *m, h.T_cam_model, params) : std::nullopt;
+}
+
 std::optional<Rect> hypothesis_roi(const Camera& camera, const RenderModel& model, const Pose& T_cam_model,
                                    const RenderParams& params) {
   double umin = 1e30, umax = -1e30, vmin = 1e30, vmax = -1e30;

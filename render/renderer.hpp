@@ -6,7 +6,6 @@
 #include "core/camera.hpp"
 #include "core/hypothesis.hpp"
 #include "core/image.hpp"
-#include "core/image.hpp"
 #include "render/render_model.hpp"
 
 namespace hvs {
@@ -44,6 +43,9 @@ struct FullFrameRender {
 /// ROI of a hypothesis: the bounding rectangle of its projected OBB corners, padded and clipped to the
 /// frame. The whole frame when a corner lies behind the near plane; nullopt when entirely out of view.
 std::optional<Rect> hypothesis_roi(const Camera& camera, const RenderModel& model, const Pose& T_cam_model,
+                                   const RenderParams& params);
+/// The same for a hypothesis of `library`; nullopt as well when it names a model the library lacks.
+std::optional<Rect> hypothesis_roi(const Camera& camera, const RenderModelLibrary& library, const Hypothesis& h,
                                    const RenderParams& params);
 
 class Renderer {

@@ -10,8 +10,7 @@ class GpuBackend final : public EvidenceBackend {
       : scorer_(std::move(scorer)), models_(models), render_(render), evidence_(evidence),
         software_device_(software_device) {}
   std::optional<Rect> tile_roi(const Camera& camera, const Hypothesis& h) const override {
-    const RenderModel* m = models_.find(h.model_id);
-    return m ? hypothesis_roi(camera, *m, h.T_cam_model, render_) : std::nullopt;
+    return hypothesis_roi(camera, models_, h, render_);
   }
   Result<std::vector<HypothesisEvidence>> score(const ObservedFrame& observed,
                                                 const std::vector<Hypothesis>& hyps) override {

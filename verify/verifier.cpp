@@ -19,8 +19,7 @@ class CpuBackend final : public EvidenceBackend {
       : models_(models), render_(render), renderer_(models, render), evidence_(evidence) {}
 
   std::optional<Rect> tile_roi(const Camera& camera, const Hypothesis& h) const override {
-    const RenderModel* m = models_.find(h.model_id);
-    return m ? hypothesis_roi(camera, *m, h.T_cam_model, render_) : std::nullopt;
+    return hypothesis_roi(camera, models_, h, render_);
   }
 
   Result<std::vector<HypothesisEvidence>> score(const ObservedFrame& observed,

@@ -73,7 +73,7 @@ int coarse_rejections(const fs::path& report) {
 /// Runs `hvs verify` with the cascade on and off, with and without the scene search: the same accepted rows.
 /// Returns the number of coarse rejections with the scene search (so that a test can require the cascade to work).
 int expect_same_rows(const std::string& dataset, const fs::path& hyps, const fs::path& dir,
-                     const std::string& backend = "cpu") {
+                     const std::string& backend = "cpu", const std::string& extra_args = "") {
   int coarse = 0;
   for (const std::string search : {"none", "exhaustive"}) {
     std::vector<std::string> rows[2];
@@ -82,11 +82,13 @@ int expect_same_rows(const std::string& dataset, const fs::path& hyps, const fs:
       const fs::path report = dir / (search + (on ? "_on" : "_off") + ".json");
       const auto r = run_cli("verify --dataset " + dataset + " --hypotheses " + hyps.string() + " --out " +
                              out.string() + " --report " + report.string() + " --search " + search + " --backend " +
-                             backend + " --cascade " + (on ? "on" : "off") + " --no-progress");
+                             backend + " --cascade " + (on ? "on" : "off") + " --no-progress" + extra_args);
       EXPECT_EQ(r.code, 0) << r.output;
       rows[on] = rows_without_time(out);
       if (on && search == "exhaustive") coarse = coarse_rejections(report);
-      if (!on) EXPECT_EQ(coarse_rejections(report), 0) << "--cascade off rejected coarsely";
+      if (!on) {
+        EXPECT_EQ(coarse_rejections(report), 0) << "--cascade off rejected coarsely";
+      }
     }
     EXPECT_GT(rows[0].size(), 1u) << search << ": nothing accepted";
     if (backend == "cpu") {
@@ -119,6 +121,11 @@ TEST(CliCascade, DemoSameRowsOnTheCpuAndOnVulkan) {
   const auto dir = temp_dir("cascade_demo");
   expect_same_rows(kDemo, fs::path(kDemo) / "hypotheses.csv", dir, "cpu");
   expect_same_rows(kDemo, fs::path(kDemo) / "hypotheses.csv", dir, "gpu");
+  // On lavapipe the default scores the coarse levels on the CPU reference; every level on the device too.
+  const fs::path settings = dir / "coarse_on_device.json";
+  std::ofstream(settings) << R"({"verify": {"cascade": {"coarse_backend": "device"}}})";
+  EXPECT_GT(expect_same_rows(kDemo, fs::path(kDemo) / "hypotheses.csv", dir, "gpu", " --params " + settings.string()),
+            0);
 }
 
 TEST(CliCascade, HvSyntheticDevSameRows) {
