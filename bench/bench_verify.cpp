@@ -167,11 +167,9 @@ int main(int argc, char** argv) {
     else if (a == "--cascade-off") cascade_off = std::atoi(v);
     else if (a == "--first-samples") first_samples = static_cast<uint32_t>(std::atoi(v));
     else if (a == "--coarse-backend") {
-      const std::string b = v;
-      if (b == "auto") coarse = CoarseBackend::Auto;
-      else if (b == "device") coarse = CoarseBackend::Device;
-      else if (b == "cpu") coarse = CoarseBackend::Cpu;
-      else return std::fprintf(stderr, "bench_verify: --coarse-backend auto|device|cpu, got %s\n", v), 2;
+      auto b = parse_coarse_backend(v);
+      if (!b) return std::fprintf(stderr, "bench_verify: --coarse-backend auto|device|cpu, got %s\n", v), 2;
+      coarse = *b;
     }
   }
   auto ds = open_bop_dataset(data + "/bop_lmo_sample");

@@ -104,10 +104,9 @@ struct Reader {
       else if (j == "shrunk_box") v = CollisionTest::ShrunkBox;
       else return fail(name, "expected \"solid\" or \"shrunk_box\", got " + j.dump());
     } else if constexpr (std::is_same_v<T, CoarseBackend>) {
-      if (j == "auto") v = CoarseBackend::Auto;
-      else if (j == "device") v = CoarseBackend::Device;
-      else if (j == "cpu") v = CoarseBackend::Cpu;
-      else return fail(name, "expected \"auto\", \"device\" or \"cpu\", got " + j.dump());
+      auto b = j.is_string() ? parse_coarse_backend(j.get<std::string>()) : std::nullopt;
+      if (!b) return fail(name, "expected \"auto\", \"device\" or \"cpu\", got " + j.dump());
+      v = *b;
     } else if constexpr (std::is_same_v<T, std::optional<Plane>>) {
       if (j.is_null()) {
         v.reset();

@@ -63,6 +63,12 @@ const char* coarse_backend_name(CoarseBackend b) {
   return "?";
 }
 
+std::optional<CoarseBackend> parse_coarse_backend(const std::string& name) {
+  for (CoarseBackend b : {CoarseBackend::Auto, CoarseBackend::Device, CoarseBackend::Cpu})
+    if (name == coarse_backend_name(b)) return b;
+  return std::nullopt;
+}
+
 const char* reason_name(RejectReason r) {
   switch (r) {
     case RejectReason::None: return "accepted";

@@ -2,6 +2,7 @@
 // The verdict on one hypothesis from its evidence: accepted or rejected with the reason, and its
 // verification score. All thresholds live in VerifyParams (defaults chosen on the LM-O and YCB-Video
 // samples of ../shared/data; the same in every test).
+#include <optional>
 #include <string>
 
 #include "render/evidence.hpp"
@@ -18,6 +19,8 @@ enum class CoarseBackend {
   Cpu,     ///< the CPU reference (render/cpu_renderer.hpp), whatever the backend
 };
 const char* coarse_backend_name(CoarseBackend b);  ///< "auto", "device", "cpu"
+/// The backend named by coarse_backend_name(); nullopt for any other name.
+std::optional<CoarseBackend> parse_coarse_backend(const std::string& name);
 
 struct CascadeParams {
   bool enabled = true;             ///< off: every hypothesis is scored at full resolution

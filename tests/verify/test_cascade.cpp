@@ -98,7 +98,7 @@ struct Measured {
   double worst_any = 0;  // largest |coarse - full| in sqrt(v(t) / n), wherever the full level stands
 };
 
-/// `full` scores the full level and `coarse` the coarse ones; both the CPU reference when null.
+/// `full_backend` scores the full level and `coarse_backend` the coarse ones; the CPU reference where null.
 Measured measure(const test::Scene& scene, int per_object, unsigned seed, EvidenceBackend* full_backend = nullptr,
                  EvidenceBackend* coarse_backend = nullptr) {
   Measured out;
