@@ -210,6 +210,7 @@ void visit(F& f, ComposeParams& p) {  // exclude_plane and plane[] are set from 
   f("plane_tolerance_m", p.plane_tolerance_m);
   f("max_record_words", p.max_record_words);
   f("initial_record_words", p.initial_record_words);
+  f("presize_records", p.presize_records);
 }
 
 template <class F>

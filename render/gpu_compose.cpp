@@ -35,6 +35,30 @@ constexpr int kBinSize = 16;                 // grid pixels per bin side
 
 }  // namespace
 
+uint64_t record_words_bound(const std::vector<Rect>& rois, int width, int height, uint32_t min_entries) {
+  if (width <= 0 || height <= 0 || rois.empty()) return 0;
+  // ROI coverage counts by a 2D difference array over the grid, clipped to it.
+  const size_t w1 = static_cast<size_t>(width) + 1;
+  std::vector<int32_t> diff(w1 * (static_cast<size_t>(height) + 1), 0);
+  for (const Rect& r : rois) {
+    const int u0 = std::max(0, r.u0), v0 = std::max(0, r.v0);
+    const int u1 = std::min(width, r.u0 + r.width), v1 = std::min(height, r.v0 + r.height);
+    if (u0 >= u1 || v0 >= v1) continue;
+    diff[v0 * w1 + u0] += 1, diff[v0 * w1 + u1] -= 1, diff[v1 * w1 + u0] -= 1, diff[v1 * w1 + u1] += 1;
+  }
+  uint64_t words = 0;
+  std::vector<int32_t> column(w1, 0);  // running sums down each column
+  for (int v = 0; v < height; ++v) {
+    int32_t row = 0;
+    for (int u = 0; u < width; ++u) {
+      column[u] += diff[v * w1 + u];
+      row += column[u];
+      if (row >= static_cast<int32_t>(std::max<uint32_t>(1, min_entries))) words += 2 + 3 * static_cast<uint64_t>(row);
+    }
+  }
+  return words;
+}
+
 struct ComposePass::Impl {
   const vk::Context& ctx;
   ComputeBindings bind;  // set layout, pipeline layout, pool and the one set
@@ -98,6 +122,14 @@ Status ComposePass::prepare(const ObservedFrame& obs, const std::vector<Placemen
   if (!im.records.buffer || im.records.size / 4 < compose.initial_record_words) {
     im.records = {};
     if (Status s = im.ensure(im.records, VkDeviceSize{compose.initial_record_words} * 4); !s) return s;
+  }
+  if (compose.presize_records && !page.empty()) {
+    std::vector<Rect> rois;
+    for (const Placement& t : page) rois.push_back(t.roi);
+    const uint64_t bound = record_words_bound(rois, cam.width, cam.height, record_all ? 1 : 2);
+    const uint64_t words = std::min<uint64_t>(bound, compose.max_record_words);
+    // Without memory for the whole bound the buffer stays as it is: the dispatch then tells what it needs.
+    if (im.records.size / 4 < words) (void)im.ensure(im.records, VkDeviceSize{words} * 4);
   }
   im.tile_hyp.clear();
   std::vector<ComposeTile> table;

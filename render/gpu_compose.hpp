@@ -8,6 +8,12 @@
 
 namespace hvs::gpu {
 
+/// An upper bound on the record words that shaders/compose.comp writes for a page whose tiles cover these frame
+/// ROIs (on the observed grid of `width` x `height`): every grid pixel inside at least `min_entries` ROIs (2, or 1
+/// for a page that records every pixel) may be a record of 2 + 3 n words, n the ROIs that contain it -- entries are
+/// only made inside a tile's ROI.
+uint64_t record_words_bound(const std::vector<Rect>& rois, int width, int height, uint32_t min_entries);
+
 class ComposePass {
  public:
   static Result<std::unique_ptr<ComposePass>> create(const vk::Context& ctx);

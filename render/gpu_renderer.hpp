@@ -28,6 +28,7 @@ struct GpuRenderStats {
   int pages = 0;         ///< atlas pages (submissions)
   int draws = 0;         ///< instanced draw calls
   long tile_pixels = 0;  ///< pixels rendered and read back
+  int compose_reruns = 0;  ///< scene compositions run again because their record buffer was too small
 };
 
 class GpuRenderer final : public Renderer {

@@ -302,6 +302,7 @@ Result<std::vector<HypothesisEvidence>> GpuScorer::run(const ObservedFrame& obse
       auto done = im.compose->collect(records, near_single);
       if (!done) return done.error();
       if (*done) break;
+      ++stats_.compose_reruns;
       if (Status again = im.ctx.submit_and_wait([&](VkCommandBuffer cb) { im.compose->record(cb); }); !again)
         return again.error();
     }

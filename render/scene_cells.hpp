@@ -45,6 +45,10 @@ struct ComposeParams {
   /// Largest number of multi-entry words the GPU may return per frame (buffer bound, grows on demand up to this).
   uint32_t max_record_words = 64u << 20;
   uint32_t initial_record_words = 1u << 20;  ///< first size of that buffer (it grows when a page needs more)
+  /// Before each page's dispatch, grow the buffer to the page's bound (record_words_bound, at most
+  /// max_record_words), so that the dispatch never runs twice; off: it grows only after a dispatch that did not fit,
+  /// which then runs again.
+  bool presize_records = true;
 
   Status validate() const;  ///< the message names the field
 };

@@ -6,6 +6,7 @@
 #include <gtest/gtest.h>
 
 #include "render/cpu_renderer.hpp"
+#include "render/gpu_compose.hpp"
 #include "render/gpu_scorer.hpp"
 #include "tests/support/test_models.hpp"
 #include "tests/support/bop_scene.hpp"
@@ -74,8 +75,41 @@ TEST_F(GpuSceneTest, CellsEqualTheCpuReferenceAtFullResolution) { compare(1, {},
 
 TEST_F(GpuSceneTest, CellsEqualTheCpuReferenceOnAStrideTwoGridWithAGrowingRecordBuffer) {
   ComposeParams compose;
+  compose.presize_records = false;
   compose.initial_record_words = 64;  // far too small: the pass must grow it and run again
   compare(2, {}, compose);
+  EXPECT_GE(scorer_->last_stats().compose_reruns, 1);
+}
+
+TEST_F(GpuSceneTest, ARecordBufferSizedFromTheTilesBoundRunsEachPageOnce) {
+  ComposeParams compose;
+  compose.initial_record_words = 64;  // the bound, not this, sizes the buffer
+  for (int stride : {1, 2}) {
+    compare(stride, {}, compose);
+    EXPECT_EQ(scorer_->last_stats().compose_reruns, 0) << "stride " << stride;
+  }
+  GpuRendererOptions small;  // groups split over pages record every pixel: a bound with min_entries 1
+  small.atlas_size = 320;     // grown to the 320x240 grid, as in the test below
+  compare(2, small, compose);
+  EXPECT_GT(scorer_->last_stats().pages, 1);
+  EXPECT_EQ(scorer_->last_stats().compose_reruns, 0);
+}
+
+TEST(RecordWordsBound, CountsEveryPixelInEnoughRoisAsAFullRecord) {
+  const int w = 37, h = 23;
+  const std::vector<Rect> rois = {{2, 3, 10, 8}, {8, 5, 12, 12}, {-4, -4, 9, 9}, {30, 18, 20, 20}, {9, 6, 3, 3}};
+  for (uint32_t min_entries : {1u, 2u}) {
+    uint64_t expected = 0;
+    for (int v = 0; v < h; ++v)
+      for (int u = 0; u < w; ++u) {
+        uint64_t n = 0;
+        for (const Rect& r : rois) n += u >= r.u0 && u < r.u0 + r.width && v >= r.v0 && v < r.v0 + r.height;
+        if (n >= min_entries) expected += 2 + 3 * n;
+      }
+    EXPECT_EQ(gpu::record_words_bound(rois, w, h, min_entries), expected) << min_entries;
+  }
+  EXPECT_EQ(gpu::record_words_bound({}, w, h, 2), 0u);
+  EXPECT_EQ(gpu::record_words_bound({{40, 0, 5, 5}}, w, h, 1), 0u);  // outside the grid
 }
 
 TEST_F(GpuSceneTest, CellsEqualTheCpuReferenceWithTheSupportPlaneExcluded) {
