@@ -4,8 +4,10 @@
 #include <algorithm>
 #include <cmath>
 #include <numeric>
+#include <optional>
 
 #include "core/kdtree.hpp"
+#include "core/parallel.hpp"
 
 namespace hvs::match {
 namespace {
@@ -273,7 +275,7 @@ Result<Candidate> refine_candidate(const std::vector<Eigen::Vector3f>& segment_p
 
 Result<std::vector<Candidate>> icp_candidates(const std::vector<Eigen::Vector3f>& segment_points,
                                               const CandidateModel& m, const std::optional<Plane>& support,
-                                              const CandidateParams& p) {
+                                              const CandidateParams& p, size_t threads) {
   if (Status s = p.validate(); !s) return s.error();
   if (Status s = check_segment(segment_points); !s) return s.error();
   const auto seg = subsample(segment_points, p.segment_voxel_m);
@@ -283,24 +285,36 @@ Result<std::vector<Candidate>> icp_candidates(const std::vector<Eigen::Vector3f>
   const std::vector<Pose> starts = start_poses(seg, m, support, p.rotations_about_normal);
   std::vector<Eigen::Vector3f> sparse = subsample(segment_points, std::max(p.coarse_segment_voxel_m, p.segment_voxel_m));
   if (sparse.size() < 50) sparse = seg;
-  std::vector<Candidate> coarse;
-  for (size_t s = 0; s < starts.size(); ++s) {
-    auto r = icp_point_to_plane(sparse, m.target, starts[s].inverse(), icp_params(p, false), eye);
-    if (!r) return r.error();
-    coarse.push_back(to_candidate(m, *r, r->iterations, static_cast<int>(s)));
-  }
+  std::vector<Candidate> coarse(starts.size());
+  std::vector<std::optional<Error>> failed(starts.size());
+  parallel_for(
+      starts.size(),
+      [&](size_t s) {
+        auto r = icp_point_to_plane(sparse, m.target, starts[s].inverse(), icp_params(p, false), eye);
+        if (!r) failed[s] = r.error();
+        else coarse[s] = to_candidate(m, *r, r->iterations, static_cast<int>(s));
+      },
+      threads);
+  for (auto& f : failed)
+    if (f) return *f;
   std::vector<size_t> order(coarse.size());
   std::iota(order.begin(), order.end(), 0);
   std::stable_sort(order.begin(), order.end(), [&](size_t a, size_t b) { return better(coarse[a], coarse[b]); });
 
   // 2. The best K continue to convergence with the fine pairing distance.
-  std::vector<Candidate> out;
-  for (size_t k = 0; k < order.size() && k < static_cast<size_t>(p.refine_best); ++k) {
-    const Candidate& c = coarse[order[k]];
-    auto r = icp_point_to_plane(seg, m.target, c.T_cam_model.inverse(), icp_params(p, true), eye);
-    if (!r) return r.error();
-    out.push_back(to_candidate(m, *r, c.iterations + r->iterations, c.start));
-  }
+  std::vector<Candidate> out(std::min(order.size(), static_cast<size_t>(p.refine_best)));
+  failed.assign(out.size(), std::nullopt);
+  parallel_for(
+      out.size(),
+      [&](size_t k) {
+        const Candidate& c = coarse[order[k]];
+        auto r = icp_point_to_plane(seg, m.target, c.T_cam_model.inverse(), icp_params(p, true), eye);
+        if (!r) failed[k] = r.error();
+        else out[k] = to_candidate(m, *r, c.iterations + r->iterations, c.start);
+      },
+      threads);
+  for (auto& f : failed)
+    if (f) return *f;
   // 3. Best first, duplicates (same pose from different starts) once.
   std::stable_sort(out.begin(), out.end(), better);
   std::vector<Candidate> unique;

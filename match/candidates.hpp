@@ -94,10 +94,11 @@ std::vector<Pose> start_poses(const std::vector<Eigen::Vector3f>& segment_points
                               const std::optional<Plane>& support, int rotations_about_normal);
 
 /// Multi-start ICP of the segment (camera frame [m]) against the model; candidates by fitness (then RMSE),
-/// at most top_k. Errors: bad params, fewer than 10 segment points, NaN point.
+/// at most top_k. Errors: bad params, fewer than 10 segment points, NaN point. The starts (and the refinements)
+/// run on up to `threads` threads (0: one per core); the result does not depend on them.
 Result<std::vector<Candidate>> icp_candidates(const std::vector<Eigen::Vector3f>& segment_points,
                                               const CandidateModel& model, const std::optional<Plane>& support,
-                                              const CandidateParams& params = {});
+                                              const CandidateParams& params = {}, size_t threads = 1);
 
 /// The candidate's twins under the model's shape symmetries (T_cam_model * S for each S), same scores.
 std::vector<Candidate> symmetric_twins(const Candidate& c, const CandidateModel& model);

@@ -3,9 +3,11 @@
 #include <Eigen/Geometry>
 #include <algorithm>
 #include <cmath>
+#include <optional>
 
 #include "core/kdtree.hpp"
 #include "core/normals.hpp"
+#include "core/parallel.hpp"
 
 namespace hvs::match {
 
@@ -128,7 +130,8 @@ Result<PpfModel> PpfModel::create(const Model& model, const PpfParams& p) {
 }
 
 Result<std::vector<Candidate>> ppf_candidates(const std::vector<Eigen::Vector3f>& segment_points, const PpfModel& ppf,
-                                              const CandidateModel& model, const CandidateParams& icp_params) {
+                                              const CandidateModel& model, const CandidateParams& icp_params,
+                                              size_t threads) {
   if (Status s = icp_params.validate(); !s) return s.error();
   if (ppf.model_id() != model.model_id)
     return Error{"ppf: the PPF model is model " + std::to_string(ppf.model_id()) + " but the ICP model is " +
@@ -145,51 +148,66 @@ Result<std::vector<Candidate>> ppf_candidates(const std::vector<Eigen::Vector3f>
   const auto normals = estimate_normals(seg, p.normal_neighbours, Eigen::Vector3f::Zero());
   const KdTree tree(seg);
 
-  // Section 3.3: voting. Per scene reference point an accumulator over (model reference, angle bin).
+  // Section 3.3: voting. Per scene reference point an accumulator over (model reference, angle bin). The
+  // references are split into contiguous ranges, one per thread, each with its own accumulator; their votes are
+  // joined in reference order, as one thread would have made them.
   struct Vote {
     Pose pose;
     int votes;
   };
-  std::vector<Vote> votes;
   const int n_alpha = static_cast<int>(std::ceil(2 * kPi / p.angle_step_rad));
-  std::vector<int> acc(m.points.size() * n_alpha);  // zero between references: only touched cells are reset
   constexpr uint32_t kAlphaMask = (1u << PpfModel::Impl::kAlphaBits) - 1;
-  std::vector<uint32_t> touched;
-  std::vector<std::pair<size_t, float>> nb;
-  for (size_t r = 0; r < seg.size(); r += static_cast<size_t>(p.scene_reference_sampling)) {
-    const RefFrame fs(seg[r], normals[r]);
-    tree.radius(seg[r], static_cast<float>(ppf.diameter()), nb);
-    for (const auto& [i, d2] : nb) {
-      uint32_t key;
-      if (i == r || !feature_key(seg[r], normals[r], seg[i], normals[i], m, key) || key + 1 >= m.offsets.size()) continue;
-      // The rotation about x taking the model pair onto the scene pair is alpha_s - alpha_m: with both angles
-      // binned (Drost et al., section 3.5) its bin is the difference of theirs, wrapped round the circle.
-      // Bins count from -pi, so the difference is offset by half a turn (n_alpha / 2 bins); + n_alpha keeps it >= 0.
-      const int32_t bin_s = alpha_bin(fs.alpha(seg[i]), p.angle_step_rad) + n_alpha + n_alpha / 2 + 1;  // + 1: see table
-      const uint32_t* word = m.table.data() + m.offsets[key];
-      const uint32_t* end = m.table.data() + m.offsets[key + 1];
-      for (; word != end; ++word) {
-        int32_t bin = bin_s - static_cast<int32_t>(*word & kAlphaMask);  // in [n_alpha / 2, 2.5 n_alpha]
-        if (bin >= n_alpha) bin -= n_alpha;
-        if (bin >= n_alpha) bin -= n_alpha;
-        bin = std::clamp(bin, 0, n_alpha - 1);
-        const uint32_t c = (*word >> PpfModel::Impl::kAlphaBits) * static_cast<uint32_t>(n_alpha) + static_cast<uint32_t>(bin);
-        if (acc[c]++ == 0) touched.push_back(c);
+  const size_t step = static_cast<size_t>(p.scene_reference_sampling);
+  const size_t n_refs = (seg.size() + step - 1) / step;
+  // Each range clears an accumulator of model points x n_alpha ints: ranges of fewer than 64 references do not pay.
+  const size_t parts = std::max<size_t>(1, std::min(worker_count(threads), n_refs / 64));
+  std::vector<std::vector<Vote>> part_votes(parts);
+  parallel_ranges(n_refs, parts, [&](size_t part, size_t begin, size_t end) {
+    std::vector<Vote>& votes = part_votes[part];
+    std::vector<int> acc(m.points.size() * n_alpha);  // zero between references: only touched cells are reset
+    std::vector<uint32_t> touched;
+    std::vector<std::pair<size_t, float>> nb;
+    for (size_t ref = begin; ref < end; ++ref) {
+      const size_t r = ref * step;
+      const RefFrame fs(seg[r], normals[r]);
+      tree.radius(seg[r], static_cast<float>(ppf.diameter()), nb);
+      for (const auto& [i, d2] : nb) {
+        uint32_t key;
+        if (i == r || !feature_key(seg[r], normals[r], seg[i], normals[i], m, key) || key + 1 >= m.offsets.size())
+          continue;
+        // The rotation about x taking the model pair onto the scene pair is alpha_s - alpha_m: with both angles
+        // binned (Drost et al., section 3.5) its bin is the difference of theirs, wrapped round the circle.
+        // Bins count from -pi, so the difference is offset by half a turn (n_alpha / 2 bins); + n_alpha keeps it
+        // >= 0.
+        const int32_t bin_s = alpha_bin(fs.alpha(seg[i]), p.angle_step_rad) + n_alpha + n_alpha / 2 + 1;  // + 1: see table
+        const uint32_t* word = m.table.data() + m.offsets[key];
+        const uint32_t* end_word = m.table.data() + m.offsets[key + 1];
+        for (; word != end_word; ++word) {
+          int32_t bin = bin_s - static_cast<int32_t>(*word & kAlphaMask);  // in [n_alpha / 2, 2.5 n_alpha]
+          if (bin >= n_alpha) bin -= n_alpha;
+          if (bin >= n_alpha) bin -= n_alpha;
+          bin = std::clamp(bin, 0, n_alpha - 1);
+          const uint32_t c =
+              (*word >> PpfModel::Impl::kAlphaBits) * static_cast<uint32_t>(n_alpha) + static_cast<uint32_t>(bin);
+          if (acc[c]++ == 0) touched.push_back(c);
+        }
       }
+      // The cell with the most votes, the lowest index among equals.
+      int best_votes = 0;
+      uint32_t cell = 0;
+      for (uint32_t c : touched) {
+        if (acc[c] > best_votes || (acc[c] == best_votes && c < cell)) best_votes = acc[c], cell = c;
+        acc[c] = 0;
+      }
+      touched.clear();
+      if (best_votes == 0) continue;
+      const size_t mr = cell / n_alpha;
+      const double alpha = (static_cast<double>(cell % n_alpha) + 0.5) * p.angle_step_rad - kPi;
+      votes.push_back({pose_from(fs, RefFrame(m.points[mr], m.normals[mr]), alpha), best_votes});
     }
-    // The cell with the most votes, the lowest index among equals.
-    int best_votes = 0;
-    uint32_t cell = 0;
-    for (uint32_t c : touched) {
-      if (acc[c] > best_votes || (acc[c] == best_votes && c < cell)) best_votes = acc[c], cell = c;
-      acc[c] = 0;
-    }
-    touched.clear();
-    if (best_votes == 0) continue;
-    const size_t mr = cell / n_alpha;
-    const double alpha = (static_cast<double>(cell % n_alpha) + 0.5) * p.angle_step_rad - kPi;
-    votes.push_back({pose_from(fs, RefFrame(m.points[mr], m.normals[mr]), alpha), best_votes});
-  }
+  });
+  std::vector<Vote> votes;
+  for (auto& pv : part_votes) votes.insert(votes.end(), pv.begin(), pv.end());
 
   // Section 3.4: pose clustering; clusters ranked by their summed votes, represented by their best pose.
   std::stable_sort(votes.begin(), votes.end(), [](const Vote& a, const Vote& b) { return a.votes > b.votes; });
@@ -212,13 +230,19 @@ Result<std::vector<Candidate>> ppf_candidates(const std::vector<Eigen::Vector3f>
   std::stable_sort(clusters.begin(), clusters.end(), [](const Cluster& a, const Cluster& b) { return a.votes > b.votes; });
   if (clusters.size() > static_cast<size_t>(p.max_candidates)) clusters.resize(p.max_candidates);
 
-  std::vector<Candidate> out;
-  for (const auto& c : clusters) {
-    auto refined = refine_candidate(segment_points, model, c.pose.orthonormalized(), icp_params);
-    if (!refined) return refined.error();
-    refined->generator = Generator::PointPairFeatures;
-    out.push_back(*refined);
-  }
+  std::vector<Candidate> out(clusters.size());
+  std::vector<std::optional<Error>> failed(clusters.size());
+  parallel_for(
+      clusters.size(),
+      [&](size_t k) {
+        auto refined = refine_candidate(segment_points, model, clusters[k].pose.orthonormalized(), icp_params);
+        if (!refined) return void(failed[k] = refined.error());
+        out[k] = *refined;
+        out[k].generator = Generator::PointPairFeatures;
+      },
+      threads);
+  for (auto& f : failed)
+    if (f) return *f;
   std::stable_sort(out.begin(), out.end(), [](const Candidate& a, const Candidate& b) { return a.fitness > b.fitness; });
   return out;
 }

@@ -48,8 +48,10 @@ class PpfModel {
 /// pose of each reference's best (model point, angle) cell is clustered with the others; the max_candidates
 /// clusters with most votes are refined with refine_candidate(icp_params) and returned best fitness first
 /// (generator = PointPairFeatures).
-/// Errors: bad params, fewer than 10 segment points, NaN point, models of different ids.
+/// Errors: bad params, fewer than 10 segment points, NaN point, models of different ids. The voting and the
+/// refinements run on up to `threads` threads (0: one per core); the result does not depend on them.
 Result<std::vector<Candidate>> ppf_candidates(const std::vector<Eigen::Vector3f>& segment_points, const PpfModel& ppf,
-                                              const CandidateModel& model, const CandidateParams& icp_params = {});
+                                              const CandidateModel& model, const CandidateParams& icp_params = {},
+                                              size_t threads = 1);
 
 }  // namespace hvs::match

@@ -183,27 +183,30 @@ double best_fit(const std::vector<match::Candidate>& found) {
                          [](double b, const match::Candidate& k) { return std::max(b, k.fitness * k.model_coverage); });
 }
 
-/// The best few of `found` polished (match/polish.hpp) on the segment's polish sample; poses that end up
-/// within the generators' duplicate distance of a better one count once, top_k are kept.
+/// The best few of `found` polished (match/polish.hpp) on the segment's polish sample, on up to `threads`
+/// threads; poses that end up within the generators' duplicate distance of a better one count once, top_k are kept.
 void polish_best(std::vector<match::Candidate>& found, const match::IcpTarget& polish_points, const MatchModel& m,
-                 const RecognizeParams& p) {
+                 const RecognizeParams& p, size_t threads) {
   best_unique(found, p.candidates, static_cast<size_t>(p.candidates.top_k + p.polish_extra));
   match::PolishParams pp = p.polish;
   pp.score_distance_m = p.candidates.fine_max_correspondence_m;
-  for (match::Candidate& k : found) k = match::polish_candidate(polish_points, m.dense, k, pp);
+  parallel_for(
+      found.size(), [&](size_t k) { found[k] = match::polish_candidate(polish_points, m.dense, found[k], pp); },
+      threads);
   best_unique(found, p.candidates, static_cast<size_t>(p.candidates.top_k));
 }
 
 /// Point-pair feature candidates of the pair, polished, join `found` (polished ICP candidates); top_k kept.
 void add_ppf_candidates(std::vector<match::Candidate>& found, const match::Segment& segment,
                         const match::IcpTarget& polish_points, MatchModel& m, const RecognizeParams& p,
-                        std::mutex& ppf_mutex, const std::string& what, std::vector<std::string>& warnings) {
+                        std::mutex& ppf_mutex, const std::string& what, std::vector<std::string>& warnings,
+                        size_t threads) {
   std::string why;
   const match::PpfModel* table = ppf_table(m, p.ppf, ppf_mutex, why);
   if (!table) return warnings.push_back(what + ": no PPF table: " + why);
-  auto more = match::ppf_candidates(segment.points, *table, m.icp, p.candidates);
+  auto more = match::ppf_candidates(segment.points, *table, m.icp, p.candidates, threads);
   if (!more) return warnings.push_back(what + ": PPF: " + more.message());
-  polish_best(*more, polish_points, m, p);
+  polish_best(*more, polish_points, m, p, threads);
   found.insert(found.end(), more->begin(), more->end());
   best_unique(found, p.candidates, static_cast<size_t>(p.candidates.top_k));
 }
@@ -292,6 +295,8 @@ void generate_candidates(RecognizedImage& im, std::map<int, MatchModel>& models,
   };
   const size_t threads = static_cast<size_t>(std::max(0, p.threads));
   parallel_for(polish_points.size(), polish_sample, threads);
+  // Fewer pairs than threads (an explaining-away round with one new segment): each pair's own loops share them.
+  auto threads_per_pair = [&](size_t n_pairs) { return std::max<size_t>(1, worker_count(threads) / std::max<size_t>(1, n_pairs)); };
   // Each pair's multi-start ICP, then its candidates polished -- largest segments first, as the pairs' costs grow
   // with their segments and the longest should not come last. Then, on the segments that no model fits well
   // even so (best fitness x coverage below ppf_below_score), point-pair features add theirs; then the twins.
@@ -300,11 +305,13 @@ void generate_candidates(RecognizedImage& im, std::map<int, MatchModel>& models,
   std::stable_sort(schedule.begin(), schedule.end(), [&](size_t x, size_t y) {
     return im.segments[pairs[x].segment].points.size() > im.segments[pairs[y].segment].points.size();
   });
+  const size_t inner = threads_per_pair(pairs.size());
   parallel_for(
       pairs.size(),
       [&](size_t k) {
         Pair& pr = pairs[schedule[k]];
-        auto icp = match::icp_candidates(im.segments[pr.segment].points, pr.model->icp, im.plane, p.candidates);
+        auto icp =
+            match::icp_candidates(im.segments[pr.segment].points, pr.model->icp, im.plane, p.candidates, inner);
         if (icp) pr.found = std::move(icp).value();
         else pr.warnings.push_back(what(pr) + ": ICP: " + icp.message());
         if (!polish_points[pr.segment]) {
@@ -312,11 +319,14 @@ void generate_candidates(RecognizedImage& im, std::map<int, MatchModel>& models,
           pr.found.clear();
           return;
         }
-        polish_best(pr.found, *polish_points[pr.segment], *pr.model, p);
+        polish_best(pr.found, *polish_points[pr.segment], *pr.model, p, inner);
       },
       threads);
   std::vector<double> segment_best(im.segments.size(), 0.0);
   for (const Pair& pr : pairs) segment_best[pr.segment] = std::max(segment_best[pr.segment], best_fit(pr.found));
+  size_t ppf_pairs = 0;
+  for (const Pair& pr : pairs) ppf_pairs += polish_points[pr.segment] && segment_best[pr.segment] < p.ppf_below_score;
+  const size_t ppf_inner = threads_per_pair(ppf_pairs);
   parallel_for(
       pairs.size(),
       [&](size_t k) {
@@ -324,7 +334,7 @@ void generate_candidates(RecognizedImage& im, std::map<int, MatchModel>& models,
         if (!polish_points[pr.segment]) return;
         if (segment_best[pr.segment] < p.ppf_below_score)
           add_ppf_candidates(pr.found, im.segments[pr.segment], *polish_points[pr.segment], *pr.model, p, ppf_mutex,
-                             what(pr), pr.warnings);
+                             what(pr), pr.warnings, ppf_inner);
         add_twins(pr.found, *pr.model, p);
       },
       threads);

@@ -82,6 +82,45 @@ TEST(Ppf, CanClusterOfTheLmoFrame) {
   EXPECT_LT(er, 5.0);
 }
 
+// The voting, the starts and the refinements spread over threads: the same candidates, bit for bit.
+TEST(Ppf, ThreadsDoNotChangeTheCandidatesOfEitherGenerator) {
+  auto lmo = test::load_lmo_can();
+  ASSERT_TRUE(lmo.ok()) << lmo.message();
+  auto seg = test::lmo_clusters(lmo->frame);
+  ASSERT_TRUE(seg.ok()) << seg.message();
+  auto model = CandidateModel::create(lmo->can);
+  ASSERT_TRUE(model.ok());
+  auto ppf = PpfModel::create(lmo->can);  // 160-760 reference points per cluster: the voting splits 2-3 ways
+  ASSERT_TRUE(ppf.ok()) << ppf.message();
+  auto same = [](const std::vector<Candidate>& a, const std::vector<Candidate>& b) {
+    if (a.size() != b.size()) return false;
+    for (size_t i = 0; i < a.size(); ++i)
+      if (a[i].T_cam_model.R != b[i].T_cam_model.R || a[i].T_cam_model.t != b[i].T_cam_model.t ||
+          a[i].fitness != b[i].fitness || a[i].model_coverage != b[i].model_coverage || a[i].start != b[i].start)
+        return false;
+    return true;
+  };
+  size_t compared = 0;
+  for (size_t k = 0; k < seg->clusters.size() && k < 3; ++k) {
+    const auto& pts = seg->clusters[k];
+    auto p1 = ppf_candidates(pts, *ppf, *model, {}, 1), p3 = ppf_candidates(pts, *ppf, *model, {}, 3);
+    ASSERT_TRUE(p1.ok() && p3.ok());
+    EXPECT_FALSE(p1->empty());
+    EXPECT_TRUE(same(*p1, *p3)) << "PPF, cluster " << k;
+    auto i1 = icp_candidates(pts, *model, seg->plane, {}, 1), i3 = icp_candidates(pts, *model, seg->plane, {}, 3);
+    ASSERT_TRUE(i1.ok() && i3.ok());
+    EXPECT_FALSE(i1->empty());
+    EXPECT_TRUE(same(*i1, *i3)) << "ICP, cluster " << k;
+    ++compared;
+  }
+  EXPECT_GE(compared, 2u);
+  // Bad input is still refused.
+  std::vector<Eigen::Vector3f> bad = seg->clusters[0];
+  bad[bad.size() / 2].x() = NAN;
+  EXPECT_FALSE(ppf_candidates(bad, *ppf, *model, {}, 3).ok());
+  EXPECT_FALSE(icp_candidates(bad, *model, seg->plane, {}, 3).ok());
+}
+
 TEST(Ppf, BadInput) {
   auto bun = load_pcd(std::string(HVS_SHARED_DATA) + "/pcl_test/bun0.pcd");
   ASSERT_TRUE(bun.ok());
