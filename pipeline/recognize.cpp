@@ -502,6 +502,7 @@ Status recognize_image(RecognizedImage& im, const RecognizeInput& in, Engine& en
     explicit KeepRenders(EvidenceBackend& backend) : b(backend) { b.keep_renders(true); }
     ~KeepRenders() { b.keep_renders(false); }
   } keep(*engine.backend);
+  RejectionMemo rejected;  // the rounds' full-resolution rejections are not measured again
   for (int round = 0;; ++round) {
     hyps.clear();
     for (const CandidateRecord& r : im.candidates) hyps.push_back({r.c.model_id, r.c.T_cam_model, r.c.fitness});
@@ -512,7 +513,7 @@ Status recognize_image(RecognizedImage& im, const RecognizeInput& in, Engine& en
     }
     im.clutter_weight = sp.clutter_weight;
     if (hyps.empty()) break;
-    auto sv = verify_scene(*engine.backend, library, frame, hyps, settings.verify, sp, settings.search);
+    auto sv = verify_scene(*engine.backend, library, frame, hyps, settings.verify, sp, settings.search, &rejected);
     if (!sv) return Error{"verification: " + sv.message(), sv.error().code};
     rec.scene = scene_record(*sv, hyps.size());
     results = std::move(sv->results);

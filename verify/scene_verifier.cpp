@@ -22,9 +22,23 @@ void remap_cells(SceneCells& cells, const std::vector<int>& survivors, size_t n)
 
 }  // namespace
 
+std::string RejectionMemo::key(const Hypothesis& h) {
+  std::string k(reinterpret_cast<const char*>(&h.model_id), sizeof h.model_id);
+  k.append(reinterpret_cast<const char*>(h.T_cam_model.R.data()), 9 * sizeof(double));
+  k.append(reinterpret_cast<const char*>(h.T_cam_model.t.data()), 3 * sizeof(double));
+  return k;
+}
+
+const HypothesisEvidence* RejectionMemo::find(const Hypothesis& h) const {
+  const auto it = kept_.find(key(h));
+  return it == kept_.end() ? nullptr : &it->second;
+}
+
+void RejectionMemo::add(const Hypothesis& h, HypothesisEvidence evidence) { kept_[key(h)] = std::move(evidence); }
+
 Result<SceneVerification> verify_scene(EvidenceBackend& backend, const RenderModelLibrary& models, const Frame& frame,
                                        const std::vector<Hypothesis>& hyps, const VerifyParams& params,
-                                       const SceneParams& scene, const SearchParams& search) {
+                                       const SceneParams& scene, const SearchParams& search, RejectionMemo* memo) {
   if (Status s = params.validate(); !s) return s.error();
   if (Status s = scene.validate(); !s) return s.error();
   if (Status s = search.validate(); !s) return s.error();
@@ -42,6 +56,17 @@ Result<SceneVerification> verify_scene(EvidenceBackend& backend, const RenderMod
   // The cascade's rejections are never candidates: the cells of the survivors alone are those of every hypothesis
   // with the non-candidates' entries removed, which is all the search reads (verify/scene.cpp only_candidates).
   CascadeOutcome cascade = run_cascade(backend, frame, hyps, params);
+  if (memo) {  // survivors rejected alone before: their kept evidence stands in for a measurement (stride 0)
+    std::vector<int> todo;
+    for (int i : cascade.survivors) {
+      if (const HypothesisEvidence* kept = memo->find(hyps[i])) cascade.evidence[i] = *kept;
+      else todo.push_back(i);
+    }
+    memo->count_reuse(cascade.survivors.size() - todo.size());
+    cascade.survivors = std::move(todo);
+  }
+  std::vector<uint8_t> measured_full(hyps.size(), 0);
+  for (int i : cascade.survivors) measured_full[i] = 1;
   auto measured = detail::score_survivors(hyps, cascade, [&](const std::vector<Hypothesis>& h) {
     return backend.score_scene(*observed, h, used.compose);
   });
@@ -54,9 +79,20 @@ Result<SceneVerification> verify_scene(EvidenceBackend& backend, const RenderMod
   std::vector<HypothesisEvidence> evidence = detail::merge_evidence(std::move(measured->evidence), cascade);
   std::vector<uint32_t> rendered(hyps.size());
   for (size_t i = 0; i < hyps.size(); ++i) rendered[i] = evidence[i].rendered_px;
+  std::vector<HypothesisEvidence> full;  // this call's full-resolution measurements, as measured (for the memo)
+  if (memo)
+    for (size_t i = 0; i < hyps.size(); ++i)
+      if (measured_full[i]) full.push_back(evidence[i]);
   SceneVerification out;
   out.results = detail::judge_all(std::move(evidence), hyps, params);
   detail::apply_rejections(out.results, cascade);
+  if (memo) {
+    for (size_t i = 0, k = 0; i < hyps.size(); ++i) {
+      if (!measured_full[i]) continue;
+      if (!out.results[i].passed_alone) memo->add(hyps[i], std::move(full[k]));
+      ++k;
+    }
+  }
   std::vector<uint8_t> passed(hyps.size());
   for (size_t i = 0; i < hyps.size(); ++i) passed[i] = out.results[i].passed_alone;
 

@@ -3,6 +3,8 @@
 // evidence (GPU compute or CPU reference), judge each one.
 #include <algorithm>
 #include <memory>
+#include <string>
+#include <unordered_map>
 #include <vector>
 
 #include "core/frame.hpp"
@@ -71,12 +73,34 @@ struct SceneVerification {
   SearchResult search;                    ///< X*, Score(X*), per-group statistics
 };
 
+/// Hypotheses that a full-resolution verdict rejected on their own evidence, with that evidence, kept across
+/// verify_scene calls on one frame (recognize's explaining-away rounds verify every earlier candidate again). A
+/// hypothesis found here is not measured again: its kept evidence is judged again -- the same verdict, since
+/// nothing it depends on has changed -- and, not passing alone, it is no candidate of the search, whose cells it
+/// therefore does not change (as with the cascade's rejections). Only for calls on one frame, one model library,
+/// one backend and the same VerifyParams; a hypothesis is its model and the bits of its pose.
+class RejectionMemo {
+ public:
+  const HypothesisEvidence* find(const Hypothesis& h) const;
+  void add(const Hypothesis& h, HypothesisEvidence evidence);
+  size_t size() const { return kept_.size(); }
+  size_t reused() const { return reused_; }  ///< hypotheses the calls so far took from here instead of measuring
+  void count_reuse(size_t n) { reused_ += n; }
+
+ private:
+  static std::string key(const Hypothesis& h);
+  std::unordered_map<std::string, HypothesisEvidence> kept_;
+  size_t reused_ = 0;
+};
+
 /// Verifies `hyps` as a scene: per-hypothesis verdicts, then the search for the best consistent subset
 /// (verify/scene.hpp, verify/search.hpp). Hypotheses that pass alone but are left out of X* are rejected with
-/// BelowSupport, Collision or NotInBestScene.
+/// BelowSupport, Collision or NotInBestScene. With a memo, hypotheses rejected alone at full resolution in an
+/// earlier call are not measured again, and this call's such rejections are added to it.
 Result<SceneVerification> verify_scene(EvidenceBackend& backend, const RenderModelLibrary& models, const Frame& frame,
                                        const std::vector<Hypothesis>& hyps, const VerifyParams& params,
-                                       const SceneParams& scene, const SearchParams& search);
+                                       const SceneParams& scene, const SearchParams& search,
+                                       RejectionMemo* memo = nullptr);
 
 /// The score written for an accepted hypothesis to a BOP results CSV: the verdict's score; with a scene search
 /// the share of its measured pixels that it alone explains in the best scene (marginal / measured, in [0, 1]).

@@ -330,6 +330,79 @@ TEST_F(YcbvScene, GroundTruthMixedWithDecoysComesOutAsTheBestScene) {
   EXPECT_EQ(evaluate_scene(s->problem, s->search.in).floating, 0);
 }
 
+/// The CPU reference, counting the hypotheses it is asked to measure at full resolution (score_scene).
+class CountingBackend final : public EvidenceBackend {
+ public:
+  explicit CountingBackend(std::unique_ptr<EvidenceBackend> inner) : inner_(std::move(inner)) {}
+  Result<std::vector<HypothesisEvidence>> score(const ObservedFrame& o, const std::vector<Hypothesis>& h) override {
+    return inner_->score(o, h);
+  }
+  Result<SceneEvidence> score_scene(const ObservedFrame& o, const std::vector<Hypothesis>& h,
+                                    const ComposeParams& c) override {
+    full_ += h.size();
+    return inner_->score_scene(o, h, c);
+  }
+  std::optional<Rect> tile_roi(const Camera& c, const Hypothesis& h) const override { return inner_->tile_roi(c, h); }
+  size_t full() const { return full_; }
+
+ private:
+  std::unique_ptr<EvidenceBackend> inner_;
+  size_t full_ = 0;
+};
+
+TEST_F(YcbvScene, RejectionsKeptFromAnEarlierCallAreNotMeasuredAgainAndGiveTheSameResults) {
+  // Round one: ground truth and decoys. Round two, as an explaining-away round: the same and more decoys.
+  const std::vector<Hypothesis> first = hypotheses();
+  std::vector<Hypothesis> second = first;
+  for (const BopGtEntry& g : scene_->gt) {
+    second.push_back({g.obj_id, test::shifted(g.T_cam_model, {0.03, 0.0, 0.0}), 1});
+    second.push_back({g.obj_id, test::shifted(g.T_cam_model, {0.0, 0.0, 0.02}), 1});
+  }
+  VerifyParams params;
+  params.cascade.enabled = false;  // every hypothesis at full resolution, so that the memo is all that saves work
+  auto make = [&] { return CountingBackend(make_cpu_backend(scene_->lib, RenderParams{}, params.evidence)); };
+  CountingBackend plain = make(), remembering = make();
+  auto expected = verify_scene(plain, scene_->lib, scene_->frame, second, params, {}, {});
+  ASSERT_TRUE(expected.ok()) << expected.message();
+
+  RejectionMemo memo;
+  auto one = verify_scene(remembering, scene_->lib, scene_->frame, first, params, {}, {}, &memo);
+  ASSERT_TRUE(one.ok()) << one.message();
+  size_t rejected_alone = 0;
+  for (const HypothesisResult& r : one->results) rejected_alone += !r.passed_alone;
+  EXPECT_EQ(memo.size(), rejected_alone);
+  EXPECT_GE(rejected_alone, 4u);
+  const size_t before = remembering.full();
+  auto two = verify_scene(remembering, scene_->lib, scene_->frame, second, params, {}, {}, &memo);
+  ASSERT_TRUE(two.ok()) << two.message();
+  EXPECT_EQ(memo.reused(), rejected_alone);
+  EXPECT_EQ(remembering.full() - before, second.size() - rejected_alone) << "kept rejections are not measured again";
+
+  // The same results as measuring everything again.
+  EXPECT_EQ(two->search.score, expected->search.score);
+  EXPECT_EQ(two->search.in, expected->search.in);
+  ASSERT_EQ(two->results.size(), expected->results.size());
+  for (size_t k = 0; k < two->results.size(); ++k) {
+    const HypothesisResult &a = two->results[k], &b = expected->results[k];
+    EXPECT_EQ(a.index, b.index) << k;
+    EXPECT_EQ(a.verdict.accepted, b.verdict.accepted) << k;
+    EXPECT_EQ(a.verdict.reason, b.verdict.reason) << k;
+    EXPECT_EQ(a.verdict.score, b.verdict.score) << k;
+    EXPECT_EQ(a.verdict.detail, b.verdict.detail) << k;
+    EXPECT_EQ(a.passed_alone, b.passed_alone) << k;
+    EXPECT_EQ(a.marginal, b.marginal) << k;
+    EXPECT_EQ(a.evidence.rendered_px, b.evidence.rendered_px) << k;
+    EXPECT_EQ(a.evidence.inlier_px, b.evidence.inlier_px) << k;
+    EXPECT_EQ(a.evidence.conflict_px, b.evidence.conflict_px) << k;
+    EXPECT_EQ(a.evidence.hue_sum, b.evidence.hue_sum) << k;
+    ASSERT_EQ(a.evidence.sites.size(), b.evidence.sites.size()) << k;
+    for (size_t j = 0; j < a.evidence.sites.size(); ++j) {
+      EXPECT_EQ(a.evidence.sites[j].u, b.evidence.sites[j].u) << k << " site " << j;  // in frame pixels, once
+      EXPECT_EQ(a.evidence.sites[j].ncc, b.evidence.sites[j].ncc) << k << " site " << j;
+    }
+  }
+}
+
 TEST_F(YcbvScene, TouchingGroundTruthObjectsAreNotChargedForTheirAnnotationOverlap) {
   // The four ground-truth poses alone. The sugar box reaches 5 mm into the potted-meat can and 6 mm into the
   // pitcher (annotation noise, within the solid test's tolerance): the pixels along those contacts are depth
