@@ -53,15 +53,36 @@ TEST(Ppf, BunnyTurnedBeyondIcp) {
   EXPECT_GT(best.fitness, 0.99);
 }
 
-TEST(Ppf, CanClusterOfTheLmoFrame) {
-  auto lmo = test::load_lmo_can();
-  ASSERT_TRUE(lmo.ok()) << lmo.message();
-  auto seg = test::lmo_clusters(lmo->frame);
-  ASSERT_TRUE(seg.ok()) << seg.message();
-  auto model = CandidateModel::create(lmo->can);
-  ASSERT_TRUE(model.ok());
-  auto ppf = PpfModel::create(lmo->can);
-  ASSERT_TRUE(ppf.ok()) << ppf.message();
+/// The LM-O frame's clusters with the can's models for both generators, made once.
+class PpfLmo : public ::testing::Test {
+ protected:
+  struct Data {
+    test::LmoCan lmo;
+    test::LmoClusters clusters;
+    CandidateModel model;
+    PpfModel ppf;
+  };
+  static void SetUpTestSuite() {
+    auto lmo = test::load_lmo_can();
+    if (!lmo) return;
+    auto clusters = test::lmo_clusters(lmo->frame);
+    auto model = CandidateModel::create(lmo->can);
+    auto ppf = PpfModel::create(lmo->can);
+    if (clusters && model && ppf)
+      data_ = new Data{std::move(lmo).value(), std::move(clusters).value(), std::move(model).value(),
+                       std::move(ppf).value()};
+  }
+  static void TearDownTestSuite() { delete data_; }
+  void SetUp() override { ASSERT_NE(data_, nullptr) << "the LM-O sample, its clusters or the can's models"; }
+  static Data* data_;
+};
+PpfLmo::Data* PpfLmo::data_ = nullptr;
+
+TEST_F(PpfLmo, CanClusterOfTheLmoFrame) {
+  const auto* seg = &data_->clusters;
+  const auto* model = &data_->model;
+  const auto* ppf = &data_->ppf;
+  const auto* lmo = &data_->lmo;
   // Every cluster of the can's size gets the PPF candidate; the best fitness x coverage must be the can.
   Candidate best;
   double best_score = -1;
@@ -83,15 +104,11 @@ TEST(Ppf, CanClusterOfTheLmoFrame) {
 }
 
 // The voting, the starts and the refinements spread over threads: the same candidates, bit for bit.
-TEST(Ppf, ThreadsDoNotChangeTheCandidatesOfEitherGenerator) {
-  auto lmo = test::load_lmo_can();
-  ASSERT_TRUE(lmo.ok()) << lmo.message();
-  auto seg = test::lmo_clusters(lmo->frame);
-  ASSERT_TRUE(seg.ok()) << seg.message();
-  auto model = CandidateModel::create(lmo->can);
-  ASSERT_TRUE(model.ok());
-  auto ppf = PpfModel::create(lmo->can);  // 160-760 reference points per cluster: the voting splits 2-3 ways
-  ASSERT_TRUE(ppf.ok()) << ppf.message();
+TEST_F(PpfLmo, ThreadsDoNotChangeTheCandidatesOfEitherGenerator) {
+  // 160-760 PPF reference points per cluster: the voting splits 2-3 ways.
+  const auto* seg = &data_->clusters;
+  const auto* model = &data_->model;
+  const auto* ppf = &data_->ppf;
   auto same = [](const std::vector<Candidate>& a, const std::vector<Candidate>& b) {
     if (a.size() != b.size()) return false;
     for (size_t i = 0; i < a.size(); ++i)
