@@ -296,7 +296,9 @@ void generate_candidates(RecognizedImage& im, std::map<int, MatchModel>& models,
   const size_t threads = static_cast<size_t>(std::max(0, p.threads));
   parallel_for(polish_points.size(), polish_sample, threads);
   // Fewer pairs than threads (an explaining-away round with one new segment): each pair's own loops share them.
-  auto threads_per_pair = [&](size_t n_pairs) { return std::max<size_t>(1, worker_count(threads) / std::max<size_t>(1, n_pairs)); };
+  auto threads_per_pair = [&](size_t n_pairs) {
+    return std::max<size_t>(1, worker_count(threads) / std::max<size_t>(1, n_pairs));
+  };
   // Each pair's multi-start ICP, then its candidates polished -- largest segments first, as the pairs' costs grow
   // with their segments and the longest should not come last. Then, on the segments that no model fits well
   // even so (best fitness x coverage below ppf_below_score), point-pair features add theirs; then the twins.
