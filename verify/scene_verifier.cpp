@@ -22,19 +22,12 @@ void remap_cells(SceneCells& cells, const std::vector<int>& survivors, size_t n)
 
 }  // namespace
 
-std::string RejectionMemo::key(const Hypothesis& h) {
-  std::string k(reinterpret_cast<const char*>(&h.model_id), sizeof h.model_id);
-  k.append(reinterpret_cast<const char*>(h.T_cam_model.R.data()), 9 * sizeof(double));
-  k.append(reinterpret_cast<const char*>(h.T_cam_model.t.data()), 3 * sizeof(double));
-  return k;
+const HypothesisEvidence* RejectionMemo::reuse(const Hypothesis& h) {
+  const auto it = kept_.find(pose_key(h));
+  if (it == kept_.end()) return nullptr;
+  ++reused_;
+  return &it->second;
 }
-
-const HypothesisEvidence* RejectionMemo::find(const Hypothesis& h) const {
-  const auto it = kept_.find(key(h));
-  return it == kept_.end() ? nullptr : &it->second;
-}
-
-void RejectionMemo::add(const Hypothesis& h, HypothesisEvidence evidence) { kept_[key(h)] = std::move(evidence); }
 
 Result<SceneVerification> verify_scene(EvidenceBackend& backend, const RenderModelLibrary& models, const Frame& frame,
                                        const std::vector<Hypothesis>& hyps, const VerifyParams& params,
@@ -59,14 +52,11 @@ Result<SceneVerification> verify_scene(EvidenceBackend& backend, const RenderMod
   if (memo) {  // survivors rejected alone before: their kept evidence stands in for a measurement (stride 0)
     std::vector<int> todo;
     for (int i : cascade.survivors) {
-      if (const HypothesisEvidence* kept = memo->find(hyps[i])) cascade.evidence[i] = *kept;
+      if (const HypothesisEvidence* kept = memo->reuse(hyps[i])) cascade.evidence[i] = *kept;
       else todo.push_back(i);
     }
-    memo->count_reuse(cascade.survivors.size() - todo.size());
     cascade.survivors = std::move(todo);
   }
-  std::vector<uint8_t> measured_full(hyps.size(), 0);
-  for (int i : cascade.survivors) measured_full[i] = 1;
   auto measured = detail::score_survivors(hyps, cascade, [&](const std::vector<Hypothesis>& h) {
     return backend.score_scene(*observed, h, used.compose);
   });
@@ -76,22 +66,17 @@ Result<SceneVerification> verify_scene(EvidenceBackend& backend, const RenderMod
     return Error{"evidence backend returned " + std::to_string(measured->evidence.size()) + " results for " +
                  std::to_string(survivors) + " hypotheses"};
   if (survivors != hyps.size()) remap_cells(measured->cells, cascade.survivors, hyps.size());
+  // This call's full-resolution measurements as measured (judge_all rescales their sites), for the memo.
+  std::vector<HypothesisEvidence> full = memo ? measured->evidence : std::vector<HypothesisEvidence>{};
   std::vector<HypothesisEvidence> evidence = detail::merge_evidence(std::move(measured->evidence), cascade);
   std::vector<uint32_t> rendered(hyps.size());
   for (size_t i = 0; i < hyps.size(); ++i) rendered[i] = evidence[i].rendered_px;
-  std::vector<HypothesisEvidence> full;  // this call's full-resolution measurements, as measured (for the memo)
-  if (memo)
-    for (size_t i = 0; i < hyps.size(); ++i)
-      if (measured_full[i]) full.push_back(evidence[i]);
   SceneVerification out;
   out.results = detail::judge_all(std::move(evidence), hyps, params);
   detail::apply_rejections(out.results, cascade);
-  if (memo) {
-    for (size_t i = 0, k = 0; i < hyps.size(); ++i) {
-      if (!measured_full[i]) continue;
-      if (!out.results[i].passed_alone) memo->add(hyps[i], std::move(full[k]));
-      ++k;
-    }
+  for (size_t k = 0; k < full.size(); ++k) {
+    const int i = cascade.survivors[k];
+    if (!out.results[i].passed_alone) memo->add(hyps[i], std::move(full[k]));
   }
   std::vector<uint8_t> passed(hyps.size());
   for (size_t i = 0; i < hyps.size(); ++i) passed[i] = out.results[i].passed_alone;

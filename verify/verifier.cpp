@@ -61,14 +61,10 @@ class CpuBackend final : public EvidenceBackend {
 
  private:
   /// A tile depends on the camera, the model and its pose only: the key holds the camera's intrinsics and size
-  /// (the cascade's grids have their own), the model id and the pose's bits.
+  /// (the cascade's grids have their own), then the hypothesis's pose_key.
   static std::string render_key(const Camera& c, const Hypothesis& h) {
     const double cam[6] = {c.fx, c.fy, c.cx, c.cy, static_cast<double>(c.width), static_cast<double>(c.height)};
-    std::string k(reinterpret_cast<const char*>(cam), sizeof cam);
-    k.append(reinterpret_cast<const char*>(&h.model_id), sizeof h.model_id);
-    k.append(reinterpret_cast<const char*>(h.T_cam_model.R.data()), 9 * sizeof(double));
-    k.append(reinterpret_cast<const char*>(h.T_cam_model.t.data()), 3 * sizeof(double));
-    return k;
+    return std::string(reinterpret_cast<const char*>(cam), sizeof cam) + pose_key(h);
   }
 
   /// The kept tiles of hypotheses seen before on this camera, the others rendered (and kept).

@@ -81,14 +81,13 @@ struct SceneVerification {
 /// one backend and the same VerifyParams; a hypothesis is its model and the bits of its pose.
 class RejectionMemo {
  public:
-  const HypothesisEvidence* find(const Hypothesis& h) const;
-  void add(const Hypothesis& h, HypothesisEvidence evidence);
+  /// The kept evidence of `h` (counted as reused), or null.
+  const HypothesisEvidence* reuse(const Hypothesis& h);
+  void add(const Hypothesis& h, HypothesisEvidence evidence) { kept_[pose_key(h)] = std::move(evidence); }
   size_t size() const { return kept_.size(); }
   size_t reused() const { return reused_; }  ///< hypotheses the calls so far took from here instead of measuring
-  void count_reuse(size_t n) { reused_ += n; }
 
  private:
-  static std::string key(const Hypothesis& h);
   std::unordered_map<std::string, HypothesisEvidence> kept_;
   size_t reused_ = 0;
 };
