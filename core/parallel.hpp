@@ -8,6 +8,8 @@
 #include <thread>
 #include <vector>
 
+#include "core/result.hpp"
+
 namespace hvs {
 
 /// `requested` when > 0, else one per core (at least 1).
@@ -33,6 +35,17 @@ void parallel_for(size_t n, F&& f, size_t threads = 0) {
   for (size_t k = 1; k < t; ++k) pool.emplace_back(work);
   work();
   for (std::thread& th : pool) th.join();
+}
+
+/// parallel_for over tasks that may fail: f(i) returns a Status. Every task runs; the result is the first failure
+/// in index order, whatever the threads did, else Ok.
+template <class F>
+Status parallel_for_status(size_t n, F&& f, size_t threads = 0) {
+  std::vector<Status> status(n);
+  parallel_for(n, [&](size_t i) { status[i] = f(i); }, threads);
+  for (Status& s : status)
+    if (!s) return s;
+  return {};
 }
 
 /// f(part, begin, end) for `parts` contiguous ranges of [0, n) (part k: [n k / parts, n (k + 1) / parts)),

@@ -4,7 +4,6 @@
 #include <algorithm>
 #include <cmath>
 #include <numeric>
-#include <optional>
 
 #include "core/kdtree.hpp"
 #include "core/parallel.hpp"
@@ -286,35 +285,33 @@ Result<std::vector<Candidate>> icp_candidates(const std::vector<Eigen::Vector3f>
   std::vector<Eigen::Vector3f> sparse = subsample(segment_points, std::max(p.coarse_segment_voxel_m, p.segment_voxel_m));
   if (sparse.size() < 50) sparse = seg;
   std::vector<Candidate> coarse(starts.size());
-  std::vector<std::optional<Error>> failed(starts.size());
-  parallel_for(
+  Status ran = parallel_for_status(
       starts.size(),
-      [&](size_t s) {
+      [&](size_t s) -> Status {
         auto r = icp_point_to_plane(sparse, m.target, starts[s].inverse(), icp_params(p, false), eye);
-        if (!r) failed[s] = r.error();
-        else coarse[s] = to_candidate(m, *r, r->iterations, static_cast<int>(s));
+        if (!r) return r.error();
+        coarse[s] = to_candidate(m, *r, r->iterations, static_cast<int>(s));
+        return {};
       },
       threads);
-  for (auto& f : failed)
-    if (f) return *f;
+  if (!ran) return ran.error();
   std::vector<size_t> order(coarse.size());
   std::iota(order.begin(), order.end(), 0);
   std::stable_sort(order.begin(), order.end(), [&](size_t a, size_t b) { return better(coarse[a], coarse[b]); });
 
   // 2. The best K continue to convergence with the fine pairing distance.
   std::vector<Candidate> out(std::min(order.size(), static_cast<size_t>(p.refine_best)));
-  failed.assign(out.size(), std::nullopt);
-  parallel_for(
+  ran = parallel_for_status(
       out.size(),
-      [&](size_t k) {
+      [&](size_t k) -> Status {
         const Candidate& c = coarse[order[k]];
         auto r = icp_point_to_plane(seg, m.target, c.T_cam_model.inverse(), icp_params(p, true), eye);
-        if (!r) failed[k] = r.error();
-        else out[k] = to_candidate(m, *r, c.iterations + r->iterations, c.start);
+        if (!r) return r.error();
+        out[k] = to_candidate(m, *r, c.iterations + r->iterations, c.start);
+        return {};
       },
       threads);
-  for (auto& f : failed)
-    if (f) return *f;
+  if (!ran) return ran.error();
   // 3. Best first, duplicates (same pose from different starts) once.
   std::stable_sort(out.begin(), out.end(), better);
   std::vector<Candidate> unique;

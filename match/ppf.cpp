@@ -3,7 +3,6 @@
 #include <Eigen/Geometry>
 #include <algorithm>
 #include <cmath>
-#include <optional>
 
 #include "core/kdtree.hpp"
 #include "core/normals.hpp"
@@ -231,18 +230,17 @@ Result<std::vector<Candidate>> ppf_candidates(const std::vector<Eigen::Vector3f>
   if (clusters.size() > static_cast<size_t>(p.max_candidates)) clusters.resize(p.max_candidates);
 
   std::vector<Candidate> out(clusters.size());
-  std::vector<std::optional<Error>> failed(clusters.size());
-  parallel_for(
+  const Status refined_all = parallel_for_status(
       clusters.size(),
-      [&](size_t k) {
+      [&](size_t k) -> Status {
         auto refined = refine_candidate(segment_points, model, clusters[k].pose.orthonormalized(), icp_params);
-        if (!refined) return void(failed[k] = refined.error());
+        if (!refined) return refined.error();
         out[k] = *refined;
         out[k].generator = Generator::PointPairFeatures;
+        return {};
       },
       threads);
-  for (auto& f : failed)
-    if (f) return *f;
+  if (!refined_all) return refined_all.error();
   std::stable_sort(out.begin(), out.end(), [](const Candidate& a, const Candidate& b) { return a.fitness > b.fitness; });
   return out;
 }

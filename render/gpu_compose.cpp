@@ -46,6 +46,7 @@ uint64_t record_words_bound(const std::vector<Rect>& rois, int width, int height
     if (u0 >= u1 || v0 >= v1) continue;
     diff[v0 * w1 + u0] += 1, diff[v0 * w1 + u1] -= 1, diff[v1 * w1 + u0] -= 1, diff[v1 * w1 + u1] += 1;
   }
+  const int32_t least = static_cast<int32_t>(std::max<uint32_t>(1, min_entries));
   uint64_t words = 0;
   std::vector<int32_t> column(w1, 0);  // running sums down each column
   for (int v = 0; v < height; ++v) {
@@ -53,7 +54,7 @@ uint64_t record_words_bound(const std::vector<Rect>& rois, int width, int height
     for (int u = 0; u < width; ++u) {
       column[u] += diff[v * w1 + u];
       row += column[u];
-      if (row >= static_cast<int32_t>(std::max<uint32_t>(1, min_entries))) words += 2 + 3 * static_cast<uint64_t>(row);
+      if (row >= least) words += 2 + 3 * static_cast<uint64_t>(row);
     }
   }
   return words;

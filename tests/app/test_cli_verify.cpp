@@ -110,7 +110,9 @@ void expect_demo_verified(const fs::path& dir, const CliRun& r) {
     const int coarse = h.at("coarse_stride").get<int>();
     EXPECT_GT(e.at("rendered_px").get<int>() * std::max(1, coarse * coarse), 500);
     EXPECT_EQ(h.at("sites").empty(), coarse > 0);
-    if (coarse > 0) EXPECT_FALSE(truth);
+    if (coarse > 0) {
+      EXPECT_FALSE(truth);
+    }
     for (const json& s : h.at("sites")) {
       EXPECT_TRUE(s.contains("visibility"));
       if (s.at("visibility") == "visible") {
