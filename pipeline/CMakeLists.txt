@@ -8,6 +8,7 @@ add_library(hvs_pipeline STATIC
   pictures.cpp
   report.cpp
   recognize.cpp
+  recognize_candidates.cpp
   recognize_report.cpp
   params_json.cpp
 )
