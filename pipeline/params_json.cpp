@@ -175,6 +175,7 @@ void visit(F& f, EvidenceParams& p) {
   f("depth_inlier_m", p.depth_inlier_m);
   f("depth_inlier_per_m2", p.depth_inlier_per_m2);
   f("min_saturation", p.min_saturation);
+  f("hue_agreement_deg", p.hue_agreement_deg);
   f("ncc_window", p.ncc_window);
   f("site_depth_m", p.site_depth_m);
   f("max_sites", p.max_sites);
@@ -199,6 +200,7 @@ void visit(F& f, VerifyParams& p) {
   f("max_conflict_fraction", p.max_conflict_fraction);
   f("min_hue_px", p.min_hue_px);
   f("min_hue_consistency", p.min_hue_consistency);
+  f("min_hue_agreement_over_chance", p.min_hue_agreement_over_chance);
   f("min_site_ncc", p.min_site_ncc);
   f("pixel_stride", p.pixel_stride);
   f("cascade", p.cascade);

@@ -22,10 +22,11 @@ json f32(float x) {
 }
 
 json evidence_json(const HypothesisEvidence& e) {
-  return {{"rendered_px", e.rendered_px}, {"no_depth_px", e.no_depth_px}, {"inlier_px", e.inlier_px},
-          {"occluded_px", e.occluded_px}, {"conflict_px", e.conflict_px}, {"hue_px", e.hue_px},
-          {"gray_px", e.gray_px},         {"hue_sum", num(e.hue_sum)},    {"gray_sum", num(e.gray_sum)},
-          {"score_sum", num(e.score_sum)}, {"visible_px", e.visible_px()}, {"measured_px", e.measured_px()}};
+  return {{"rendered_px", e.rendered_px},   {"no_depth_px", e.no_depth_px},   {"inlier_px", e.inlier_px},
+          {"occluded_px", e.occluded_px},   {"conflict_px", e.conflict_px},   {"hue_px", e.hue_px},
+          {"hue_agree_px", e.hue_agree_px}, {"gray_px", e.gray_px},           {"hue_sum", num(e.hue_sum)},
+          {"gray_sum", num(e.gray_sum)},    {"score_sum", num(e.score_sum)},  {"visible_px", e.visible_px()},
+          {"measured_px", e.measured_px()}};
 }
 
 json params_json(const VerifyParams& p) {
@@ -34,6 +35,7 @@ json params_json(const VerifyParams& p) {
            {{"depth_inlier_m", f32(e.depth_inlier_m)},
             {"depth_inlier_per_m2", f32(e.depth_inlier_per_m2)},
             {"min_saturation", f32(e.min_saturation)},
+            {"hue_agreement_deg", f32(e.hue_agreement_deg)},
             {"ncc_window", e.ncc_window},
             {"site_depth_m", f32(e.site_depth_m)},
             {"max_sites", e.max_sites}}},
@@ -43,6 +45,7 @@ json params_json(const VerifyParams& p) {
           {"max_conflict_fraction", p.max_conflict_fraction},
           {"min_hue_px", p.min_hue_px},
           {"min_hue_consistency", p.min_hue_consistency},
+          {"min_hue_agreement_over_chance", p.min_hue_agreement_over_chance},
           {"min_site_ncc", p.min_site_ncc},
           {"pixel_stride", p.pixel_stride}};
 }
@@ -68,6 +71,7 @@ json hypothesis_json(const HypothesisRecord& h) {
   j["inlier_fraction"] = num(v.inlier_fraction);
   j["conflict_fraction"] = num(v.conflict_fraction);
   j["hue_consistency"] = v.hue_consistency >= 0 ? num(v.hue_consistency) : json(nullptr);
+  j["hue_agreement"] = v.hue_agreement >= 0 ? num(v.hue_agreement) : json(nullptr);
   j["min_site_ncc"] = v.sites_visible > 0 ? num(v.min_site_ncc) : json(nullptr);
   j["sites_visible"] = v.sites_visible;
   j["evidence"] = evidence_json(e);

@@ -99,6 +99,8 @@ Status EvidenceParams::validate() const {
     return bad("depth_inlier_m must be finite and > 0 (got " + std::to_string(depth_inlier_m) + ")");
   if (!(min_saturation >= 0 && min_saturation <= 1))
     return bad("min_saturation must be in [0, 1] (got " + std::to_string(min_saturation) + ")");
+  if (!(hue_agreement_deg > 0 && hue_agreement_deg <= 90))
+    return bad("hue_agreement_deg must be in (0, 90] (got " + std::to_string(hue_agreement_deg) + ")");
   if (ncc_window < 3 || ncc_window > kMaxNccWindow || ncc_window % 2 == 0)
     return bad("ncc_window must be odd and in [3, " + std::to_string(kMaxNccWindow) + "] (got " +
                std::to_string(ncc_window) + ")");
@@ -133,6 +135,7 @@ HypothesisEvidence score_tile(const ObservedFrame& observed, const TileRender& t
   e.photometric = photometric && observed.has_color;
   if (!tile_consistent(tile, observed)) return e;
   const uint32_t min_sat8 = min_saturation8(params.min_saturation);
+  const int agree8 = static_cast<int>(hue_agreement8(params.hue_agreement_deg));
   uint64_t hue_int = 0, gray_int = 0;  // sums of 128 f_C over hue pixels and of 255 f_C over gray pixels
   const Rect& roi = tile.roi;
   for (int iv = 0; iv < roi.height; ++iv) {
@@ -155,9 +158,10 @@ HypothesisEvidence score_tile(const ObservedFrame& observed, const TileRender& t
       if (!e.photometric) continue;
       const Rgba8 h = rendered_hsv(tile, iu, iv), o = observed.hsv.at(u, v);
       if (h.g >= min_sat8 && o.g >= min_sat8) {
-        const int d = std::abs(static_cast<int>(h.r) - static_cast<int>(o.r));
+        const int d = std::abs(static_cast<int>(h.r) - static_cast<int>(o.r)), circular = std::min(d, 256 - d);
         ++e.hue_px;
-        hue_int += static_cast<uint64_t>(128 - std::min(d, 256 - d));
+        if (circular <= agree8) ++e.hue_agree_px;
+        hue_int += static_cast<uint64_t>(128 - circular);
       } else {
         ++e.gray_px;
         gray_int += static_cast<uint64_t>(255 - std::abs(static_cast<int>(h.b) - static_cast<int>(o.b)));

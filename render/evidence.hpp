@@ -19,7 +19,8 @@
 // (covered = tile colour alpha != 0, the same pixels as hsv alpha != 0),
 // and for inliers the colour cue f_C:
 //   both saturations >= min_saturation -> f_C = 1 - d_hue (circular hue distance in [0,1]), counted in hue_px
-//     (compared in 8 bits: sat8 >= min_saturation8(min_saturation) = ceil(255 min_saturation))
+//     (compared in 8 bits: sat8 >= min_saturation8(min_saturation) = ceil(255 min_saturation)), and counted in
+//     hue_agree_px as well when the 8-bit distance min(d, 256 - d) <= hue_agreement8(hue_agreement_deg)
 //   otherwise                          -> f_C = 1 - |I_obs - I_hyp| (intensity in [0,1]), counted in gray_px
 //   model without colour or frame without colour -> f_C = 1 (judged on depth alone)
 //   score_sum = sum over pixels of f_D * f_C.
@@ -57,6 +58,10 @@ struct EvidenceParams {
   float depth_inlier_m = 0.005f;       ///< th floor: the tolerance at close range [m]
   float depth_inlier_per_m2 = 0.016f;  ///< th = this * z^2 beyond the floor [1/m]: 16 mm at 1 m
   float min_saturation = 0.15f;   ///< below this (observed or rendered) hue is not used [0..1]
+  /// A hue pixel agrees when its circular hue distance is at most this [degrees] (hue_agree_px). 15: half the
+  /// 30-degree step from red to orange, so that a red model on an orange surface agrees nowhere; the sensor's hue
+  /// noise on saturated colours is a few degrees. Compared in 8 bits (hue_agreement8). In (0, 90].
+  float hue_agreement_deg = 15.0f;
   int ncc_window = 15;            ///< correlation-site window side [px], odd
   float site_depth_m = 0.010f;    ///< a site is self-occluded when the rendered depth at it is nearer by more [m]
   int max_sites = 16;             ///< sites per model taken into account
@@ -106,6 +111,7 @@ struct HypothesisEvidence {
   uint32_t conflict_px = 0;  ///< observed surface farther by more than th
   uint32_t hue_px = 0;       ///< inliers compared by hue
   uint32_t gray_px = 0;      ///< inliers compared by intensity (low saturation)
+  uint32_t hue_agree_px = 0; ///< hue_px whose hue distance is at most EvidenceParams::hue_agreement_deg
   double hue_sum = 0;        ///< sum of f_C over hue_px
   double gray_sum = 0;       ///< sum of f_C over gray_px
   double score_sum = 0;      ///< sum of f_D * f_C (source score)
@@ -122,6 +128,16 @@ struct HypothesisEvidence {
 inline uint32_t min_saturation8(float min_saturation) {
   return static_cast<uint32_t>(std::ceil(static_cast<double>(min_saturation) * 255.0 - 1e-6));
 }
+
+/// The agreement distance in 8-bit hue steps: floor(deg * 256 / 360), at least 0 (15 degrees: 10 steps, 14.06 deg).
+inline uint32_t hue_agreement8(float deg) {
+  const double steps = std::floor(static_cast<double>(deg) * 256.0 / 360.0 + 1e-6);
+  return steps > 0 ? static_cast<uint32_t>(steps) : 0u;
+}
+
+/// The fraction of hue pixels that agree when the colours are unrelated (hue differences uniform over the
+/// circle): (2 a + 1) / 256 of the 8-bit differences lie within a = hue_agreement8(deg) steps.
+inline double hue_chance_agreement(float deg) { return (2.0 * hue_agreement8(deg) + 1.0) / 256.0; }
 
 /// Projection of a site at a pose: window centre (rounded pixel), depth, and whether it is in front.
 struct SiteProjection {

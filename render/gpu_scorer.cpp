@@ -30,6 +30,7 @@ struct ScorePush {
   float site_depth;
   int32_t n_tiles, n_sites;
   float th_per_m2;
+  uint32_t hue_agree8;  // shaders/evidence.comp only; sites.comp declares the fields before it
 };
 constexpr int kCountersPerTile = 10;
 constexpr int kWordsPerSite = 8;
@@ -233,7 +234,8 @@ Result<std::vector<HypothesisEvidence>> GpuScorer::run(const ObservedFrame& obse
                  im.params.site_depth_m,
                  0,
                  0,
-                 im.params.depth_inlier_per_m2};
+                 im.params.depth_inlier_per_m2,
+                 hue_agreement8(im.params.hue_agreement_deg)};
   std::vector<ScenePage> pages;
   if (compose) {
     pages = pack_overlap_groups(std::move(placed).value(), st.atlas_side);
@@ -320,6 +322,7 @@ Result<std::vector<HypothesisEvidence>> GpuScorer::run(const ObservedFrame& obse
       e.conflict_px = t[4];
       e.hue_px = t[5];
       e.gray_px = t[6];
+      e.hue_agree_px = t[9];
       e.hue_sum = t[7] / 128.0;
       e.gray_sum = t[8] / 255.0;
       e.score_sum = e.photometric ? e.hue_sum + e.gray_sum : static_cast<double>(e.inlier_px);

@@ -45,6 +45,7 @@ void to_proto(const HypothesisResult& r, const WireHypothesis& from, const std::
   out->set_inlier_fraction(v.inlier_fraction);
   out->set_conflict_fraction(v.conflict_fraction);
   out->set_hue_consistency(v.hue_consistency);
+  out->set_hue_agreement(v.hue_agreement);
   out->set_min_site_ncc(v.min_site_ncc);
   out->set_sites_visible(v.sites_visible);
   out->set_marginal(std::isfinite(r.marginal) ? r.marginal : 0.0);
@@ -60,6 +61,7 @@ void to_proto(const HypothesisResult& r, const WireHypothesis& from, const std::
   c->set_occluded_px(e.occluded_px);
   c->set_conflict_px(e.conflict_px);
   c->set_hue_px(e.hue_px);
+  c->set_hue_agree_px(e.hue_agree_px);
   c->set_gray_px(e.gray_px);
   c->set_hue_sum(e.hue_sum);
   c->set_gray_sum(e.gray_sum);

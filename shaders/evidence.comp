@@ -13,7 +13,7 @@ struct Tile {
   ivec4 size;       // w, h, photometric, unused
 };
 layout(std430, set = 0, binding = 4) readonly buffer Tiles { Tile tiles[]; };
-// 10 uints per tile: rendered, no_depth, inlier, occluded, conflict, hue_px, gray_px, hue_sum, gray_sum, pad
+// 10 uints per tile: rendered, no_depth, inlier, occluded, conflict, hue_px, gray_px, hue_sum, gray_sum, hue_agree_px
 layout(std430, set = 0, binding = 6) buffer Counters { uint counters[]; };
 
 layout(push_constant) uniform Push {
@@ -24,6 +24,7 @@ layout(push_constant) uniform Push {
   float site_depth;
   int n_tiles, n_sites;
   float th_per_m2;  // th(z) = max(th, th_per_m2 z^2) (render/evidence.hpp)
+  uint hue_agree8;  // hue_agreement8(hue_agreement_deg): a hue pixel agrees at a distance of at most this
 } pc;
 
 // render/evidence.hpp depth_tolerance(): (k z) z, no fused multiply-add, then the floor.
@@ -32,18 +33,18 @@ float depth_tolerance(float z) {
   return q > pc.th ? q : pc.th;
 }
 
-shared uint s_acc[9];
+shared uint s_acc[10];
 
 uvec4 load_hsv8(ivec2 p) { return uvec4(round(imageLoad(atlas_hsv, p) * 255.0)); }
 
 void main() {
   const uint t = gl_WorkGroupID.x;
-  if (gl_LocalInvocationIndex < 9) s_acc[gl_LocalInvocationIndex] = 0;
+  if (gl_LocalInvocationIndex < 10) s_acc[gl_LocalInvocationIndex] = 0;
   barrier();
   const Tile T = tiles[t];
   const int w = T.size.x, h = T.size.y;
   const bool photometric = T.size.z != 0;
-  uint acc[9] = uint[9](0, 0, 0, 0, 0, 0, 0, 0, 0);
+  uint acc[10] = uint[10](0, 0, 0, 0, 0, 0, 0, 0, 0, 0);
   for (int k = int(gl_LocalInvocationIndex); k < w * h; k += 256) {
     const int x = k % w, y = k / w;
     const ivec2 ap = ivec2(T.atlas_roi.x + x, T.atlas_roi.y + y);
@@ -61,9 +62,10 @@ void main() {
       const uint o = obs_hsv[fi];
       const uint oh = o & 255u, os = (o >> 8) & 255u, oi = (o >> 16) & 255u;
       if (os >= pc.min_sat8 && r.g >= pc.min_sat8) {
-        const int d = abs(int(oh) - int(r.r));
+        const int d = abs(int(oh) - int(r.r)), circular = min(d, 256 - d);
         acc[5] += 1u;
-        acc[7] += uint(128 - min(d, 256 - d));
+        acc[7] += uint(128 - circular);
+        if (uint(circular) <= pc.hue_agree8) acc[9] += 1u;
       } else {
         acc[6] += 1u;
         acc[8] += uint(255 - abs(int(oi) - int(r.b)));
@@ -74,8 +76,8 @@ void main() {
       acc[4] += 1u;
     }
   }
-  for (int i = 0; i < 9; ++i)
+  for (int i = 0; i < 10; ++i)
     if (acc[i] != 0u) atomicAdd(s_acc[i], acc[i]);
   barrier();
-  if (gl_LocalInvocationIndex < 9) counters[t * 10u + gl_LocalInvocationIndex] = s_acc[gl_LocalInvocationIndex];
+  if (gl_LocalInvocationIndex < 10) counters[t * 10u + gl_LocalInvocationIndex] = s_acc[gl_LocalInvocationIndex];
 }

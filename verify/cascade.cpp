@@ -41,7 +41,10 @@ std::optional<Verdict> coarse_rejection(const HypothesisEvidence& e, int stride,
       v.conflict_fraction = static_cast<double>(e.conflict_px) / measured;
       v.score = std::clamp(e.score_sum / measured, 0.0, 1.0);  // as judge() gives it, on the coarse grid
     }
-    if (e.photometric && e.hue_px) v.hue_consistency = e.hue_sum / e.hue_px;
+    if (e.photometric && e.hue_px) {
+      v.hue_consistency = e.hue_sum / e.hue_px;
+      v.hue_agreement = static_cast<double>(e.hue_agree_px) / e.hue_px;
+    }
     return v;
   };
   const uint32_t measured = e.measured_px();

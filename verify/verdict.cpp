@@ -39,6 +39,11 @@ Status VerifyParams::validate() const {
     return bad("max_conflict_fraction must be in [0, 1] (got " + std::to_string(max_conflict_fraction) + ")");
   if (!in_unit(min_hue_consistency))
     return bad("min_hue_consistency must be in [0, 1] (got " + std::to_string(min_hue_consistency) + ")");
+  // The agreement threshold, this multiple of the chance agreement, is a fraction: at most 1.
+  const double max_over_chance = 1.0 / hue_chance_agreement(evidence.hue_agreement_deg);
+  if (!(min_hue_agreement_over_chance >= 0 && min_hue_agreement_over_chance <= max_over_chance))
+    return bad("min_hue_agreement_over_chance must be in [0, " + std::to_string(max_over_chance) + "] (got " +
+               std::to_string(min_hue_agreement_over_chance) + ")");
   if (!(min_site_ncc >= -1 && min_site_ncc <= 1))
     return bad("min_site_ncc must be in [-1, 1] (got " + std::to_string(min_site_ncc) + ")");
   if (Status s = cascade.validate(); !s) return bad("cascade." + s.message().substr(s.message().find(": ") + 2));
@@ -92,7 +97,10 @@ Verdict judge(const HypothesisEvidence& e, const VerifyParams& p) {
     v.conflict_fraction = static_cast<double>(e.conflict_px) / measured;
     v.score = std::clamp(e.score_sum / measured, 0.0, 1.0);
   }
-  if (e.photometric && e.hue_px >= p.min_hue_px && e.hue_px > 0) v.hue_consistency = e.hue_sum / e.hue_px;
+  if (e.photometric && e.hue_px >= p.min_hue_px && e.hue_px > 0) {
+    v.hue_consistency = e.hue_sum / e.hue_px;
+    v.hue_agreement = static_cast<double>(e.hue_agree_px) / e.hue_px;
+  }
   for (const SiteEvidence& s : e.sites) {
     if (!s.visible()) continue;
     ++v.sites_visible;
@@ -120,10 +128,17 @@ Verdict judge(const HypothesisEvidence& e, const VerifyParams& p) {
   // 3. Source-score f_D: the share of the unhidden area that the depth confirms (holes count against it).
   if (v.inlier_fraction < p.min_inlier_fraction)
     return reject(RejectReason::TooFewInliers, fmt("inliers %.3f < %.3f", v.inlier_fraction, p.min_inlier_fraction));
-  // 4. Source-score f_C: mean hue agreement where both sides are saturated enough to have a hue.
+  // 4. Source-score f_C: mean hue agreement where both sides are saturated enough to have a hue, and hues that
+  //    agree more often than unrelated colours would (a near but wrong hue passes the mean, not this).
   if (v.hue_consistency >= 0 && v.hue_consistency < p.min_hue_consistency)
     return reject(RejectReason::HueMismatch,
                   fmt("hue consistency %.3f < %.3f", v.hue_consistency, p.min_hue_consistency));
+  const double chance = hue_chance_agreement(p.evidence.hue_agreement_deg);
+  if (v.hue_agreement >= 0 && v.hue_agreement < p.min_hue_agreement_over_chance * chance)
+    return reject(RejectReason::HueMismatch,
+                  fmt("hue agreement %.3f < %.3f (%.2f x %.3f, unrelated colours within %.1f deg)", v.hue_agreement,
+                      p.min_hue_agreement_over_chance * chance, p.min_hue_agreement_over_chance, chance,
+                      hue_agreement8(p.evidence.hue_agreement_deg) * 360.0 / 256.0));
   // 5. Correlation sites: every visible site must correlate highly.
   if (v.sites_visible > 0 && v.min_site_ncc < p.min_site_ncc)
     return reject(RejectReason::SiteBelowThreshold, fmt("site ncc %.3f < %.3f", v.min_site_ncc, p.min_site_ncc));
@@ -131,7 +146,7 @@ Verdict judge(const HypothesisEvidence& e, const VerifyParams& p) {
   v.accepted = true;
   v.reason = RejectReason::None;
   v.detail = fmt("inliers %.3f, conflicts %.3f", v.inlier_fraction, v.conflict_fraction);
-  if (v.hue_consistency >= 0) v.detail += fmt(", hue %.3f", v.hue_consistency);
+  if (v.hue_consistency >= 0) v.detail += fmt(", hue %.3f (agreement %.3f)", v.hue_consistency, v.hue_agreement);
   if (v.sites_visible > 0) v.detail += fmt(", min site ncc %.3f over %d sites", v.min_site_ncc, v.sites_visible);
   return v;
 }

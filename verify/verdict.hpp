@@ -46,6 +46,8 @@ struct CascadeParams {
 //                       perturbed: >= 0.198 (sugar box moved 3 cm along its face), typically 0.3-1.0
 //   inlier fraction     GT: 0.82 (mug, 13 % depth holes; LM-O 0.82) ... 0.96
 //   hue consistency     GT: 0.65 (master chef can: frame 2's camera colours are shifted ~30 degrees) ... 0.94
+//   hue agreement       GT: 0.20 (the same can) ... 0.82 of the hue pixels within 14 degrees, against 0.082 for
+//                       unrelated colours; a uniformly red model on an orange surface: 0 (its mean f_C is 0.83)
 //   site NCC (label box, synthetic) true pose >= 0.86, label turned by 180 degrees: min -0.41 (hand-placed
 //                       sites) / -0.39 (select_sites)
 // Blind spots on these data: turns about the symmetry axis of round bodies (can, mug, pitcher).
@@ -62,6 +64,13 @@ struct VerifyParams {
   uint32_t min_hue_px = 100;          ///< hue is judged only with at least this many hue pixels
   /// mean f_C over hue pixels below this -> HueMismatch. GT >= 0.65; unrelated colours give ~0.5.
   double min_hue_consistency = 0.6;
+  /// Agreement (hue_agree_px / hue_px, render/evidence.hpp) below this multiple of the agreement of unrelated
+  /// colours (hue_chance_agreement) -> HueMismatch. The mean f_C alone cannot tell near hues apart: red against
+  /// orange, 30 degrees, gives f_C = 0.83, less of an error than the master chef can's own 27-45 degree colour
+  /// offset on YCB-V frame 2. Agreement can: the right model's pixels agree far more often than by chance even with
+  /// such an offset (0.20), a near but wrong hue agrees nowhere. 1: colours must agree at least as often as
+  /// unrelated colours would. 0 turns the rule off (the mean alone).
+  double min_hue_agreement_over_chance = 1.0;
   /// any visible site below this -> SiteBelowThreshold. Label box: true pose >= 0.86, turned label min <= -0.39.
   double min_site_ncc = 0.5;
   /// Score every s-th pixel in u and v (render/observed.hpp): s^2 fewer pixels to render and compare. Pixel
@@ -97,6 +106,7 @@ struct Verdict {
   double inlier_fraction = 0;  ///< inlier_px / visible_px (depth holes count against it)
   double conflict_fraction = 0;  ///< conflict_px / measured_px
   double hue_consistency = -1; ///< mean f_C over hue pixels; -1 when not judged
+  double hue_agreement = -1;   ///< hue_agree_px / hue_px; -1 when not judged (as hue_consistency)
   double min_site_ncc = 2;     ///< lowest NCC of the visible sites; 2 when none visible
   int sites_visible = 0;
 };

@@ -88,6 +88,11 @@ TEST(CascadeRejection, NeverOnTheHue) {
   e.hue_sum = 100;  // consistency 0.1
   EXPECT_FALSE(coarse_rejection(e, 4, p));
   EXPECT_EQ(judge(e, p).reason, RejectReason::HueMismatch);  // what the full level says of the same counts
+  // Nor on the hue agreement: a near hue (consistency 0.84) that agrees nowhere.
+  e.hue_sum = 840;
+  e.hue_agree_px = 0;
+  EXPECT_FALSE(coarse_rejection(e, 4, p));
+  EXPECT_EQ(judge(e, p).reason, RejectReason::HueMismatch);
 }
 
 /// The coarse and full evidence of hypotheses around the ground truth of a real frame, per coarse level.

@@ -131,6 +131,7 @@ TEST(ScoreTile, ColourCueUsesHueWhereBothAreSaturatedAndIntensityElsewhere) {
   HypothesisEvidence e = score_tile(obs, t, kIdentity, {}, true, p);
   EXPECT_EQ(e.inlier_px, 5u);
   EXPECT_EQ(e.hue_px, 3u);
+  EXPECT_EQ(e.hue_agree_px, 1u);  // only the same hue: 16 steps is beyond hue_agreement8 = 10
   EXPECT_EQ(e.gray_px, 2u);
   EXPECT_EQ(e.hue_sum, (112.0 + 0.0 + 128.0) / 128.0);
   EXPECT_EQ(e.gray_sum, (225.0 + 100.0) / 255.0);
@@ -142,6 +143,28 @@ TEST(ScoreTile, ColourCueUsesHueWhereBothAreSaturatedAndIntensityElsewhere) {
   EXPECT_EQ(e.hue_px, 2u);
   EXPECT_EQ(e.gray_px, 3u);
   EXPECT_EQ(e.gray_sum, (255.0 + 225.0 + 100.0) / 255.0);
+}
+
+TEST(ScoreTile, AHuePixelAgreesWithinTheAgreementDistanceInEightBitsAcrossTheWrap) {
+  EvidenceParams p = exact_params();
+  ASSERT_EQ(hue_agreement8(p.hue_agreement_deg), 10u);            // 15 degrees: floor(10.67)
+  EXPECT_EQ(hue_agreement8(10 * 360.0f / 256), 10u);              // exactly 10 steps
+  EXPECT_EQ(hue_agreement8(0.5f), 0u);                            // below one step: the same hue only
+  EXPECT_DOUBLE_EQ(hue_chance_agreement(p.hue_agreement_deg), 21.0 / 256);
+  ObservedFrame obs = make_observed(1.0f, {250, 200, 100, 255});
+  TileRender t = make_tile({0, 0, 5, 1});
+  cover(t, 0, 0, 1.0f, {4, 200, 90, 0});    // 250 -> 4 across the wrap: 10 steps, agrees
+  cover(t, 1, 0, 1.0f, {5, 200, 90, 0});    // 11 steps: does not
+  cover(t, 2, 0, 1.0f, {240, 200, 90, 0});  // 10 steps the other way: agrees
+  cover(t, 3, 0, 1.0f, {239, 200, 90, 0});  // 11: does not
+  cover(t, 4, 0, 1.0f, {250, 20, 90, 0});   // unsaturated: a grey pixel, never counted
+  HypothesisEvidence e = score_tile(obs, t, kIdentity, {}, true, p);
+  EXPECT_EQ(e.hue_px, 4u);
+  EXPECT_EQ(e.hue_agree_px, 2u);
+  p.hue_agreement_deg = 0.5f;
+  EXPECT_EQ(score_tile(obs, t, kIdentity, {}, true, p).hue_agree_px, 0u);
+  p.hue_agreement_deg = 90;
+  EXPECT_EQ(score_tile(obs, t, kIdentity, {}, true, p).hue_agree_px, 4u);
 }
 
 TEST(ScoreTile, WithoutColourTheDepthAloneDecides) {

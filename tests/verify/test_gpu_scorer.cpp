@@ -39,6 +39,7 @@ void expect_same(const HypothesisEvidence& g, const HypothesisEvidence& c, size_
   EXPECT_EQ(g.conflict_px, c.conflict_px);
   EXPECT_EQ(g.hue_px, c.hue_px);
   EXPECT_EQ(g.gray_px, c.gray_px);
+  EXPECT_EQ(g.hue_agree_px, c.hue_agree_px);
   EXPECT_NEAR(g.hue_sum, c.hue_sum, 1e-4 * std::max(1.0, c.hue_sum));
   EXPECT_NEAR(g.gray_sum, c.gray_sum, 1e-4 * std::max(1.0, c.gray_sum));
   EXPECT_NEAR(g.score_sum, c.score_sum, 1e-4 * std::max(1.0, c.score_sum));
@@ -68,12 +69,15 @@ class GpuScorerTest : public test::VulkanTest {
     auto tiles = scorer_->renderer().render_tiles(obs.camera, hyps);
     ASSERT_TRUE(tiles.ok()) << tiles.message();
     long total_inliers = 0, sites_seen = 0;
+    hue_px_ = agree_px_ = 0;
     for (size_t i = 0; i < hyps.size(); ++i) {
       const RenderModel* m = lib_.find(hyps[i].model_id);
       const HypothesisEvidence ref =
           score_tile(obs, (*tiles)[i], hyps[i].T_cam_model, m->sites, m->photometric && obs.has_color, {});
       expect_same((*gpu)[i], ref, i);
       total_inliers += ref.inlier_px;
+      hue_px_ += ref.hue_px;
+      agree_px_ += ref.hue_agree_px;
       for (const auto& se : ref.sites) sites_seen += se.visible();
     }
     EXPECT_GT(total_inliers, 1000);  // the comparison covered real agreement, not only empty tiles
@@ -85,6 +89,7 @@ class GpuScorerTest : public test::VulkanTest {
   RenderModelLibrary lib_;
   std::unique_ptr<GpuScorer> scorer_;
   bool expect_sites_ = false;
+  long hue_px_ = 0, agree_px_ = 0;  ///< over the last compare(): hue pixels, and those whose hue agrees
 };
 
 TEST_F(GpuScorerTest, EqualsTheCpuReferenceOnTheRealLmoFrame) {
@@ -130,7 +135,12 @@ TEST_F(GpuScorerTest, EqualsTheCpuReferenceOnASyntheticScene) {
   Model c = test::make_box(3, 0.04, 0.04, 0.04, {255, 255, 255, 255});
   c.colors.clear();  // no photometric attributes: judged on depth alone
   c.has_base_color = false;
+  // Box a's shape in near hues, at box a's pose: 14 degrees from its red (10 steps of 8-bit hue, exactly the
+  // agreement distance: every pixel agrees) and orange (30 degrees, 21 steps: none does).
+  Model near_red = test::make_box(4, 0.05, 0.04, 0.03, {220, 82, 40, 255});
+  Model orange = test::make_box(5, 0.05, 0.04, 0.03, {230, 130, 30, 255});
   ASSERT_TRUE(lib_.add(a).ok() && lib_.add(b).ok() && lib_.add(c).ok());
+  ASSERT_TRUE(lib_.add(near_red).ok() && lib_.add(orange).ok());
   const Camera cam{600, 600, 319.5, 239.5, 640, 480};
   std::vector<Hypothesis> truth{{1, {Eigen::Matrix3d::Identity(), {-0.08, 0, 0.6}}, 1},
                                 {2, {Eigen::Matrix3d::Identity(), {0.05, 0.02, 0.7}}, 1},
@@ -157,7 +167,12 @@ TEST_F(GpuScorerTest, EqualsTheCpuReferenceOnASyntheticScene) {
     h.T_cam_model = perturb(h.T_cam_model, rng, 20, 0.03);
     hyps.push_back(h);
   }
+  hyps.push_back({4, truth[0].T_cam_model, 1});
+  hyps.push_back({5, truth[0].T_cam_model, 1});
   compare(*obs, hyps);
+  // Both sides of the hue agreement were compared.
+  EXPECT_GT(agree_px_, 0);
+  EXPECT_LT(agree_px_, hue_px_);
 }
 
 TEST_F(GpuScorerTest, GpuBackendVerifiesLikeTheCpuBackend) {

@@ -5,7 +5,9 @@
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <array>
+#include <cmath>
 #include <cstdio>
 #include <filesystem>
 #include <map>
@@ -26,9 +28,11 @@ using test::turned;
 
 void print(const std::string& what, const HypothesisResult& r) {
   const HypothesisEvidence& e = r.evidence;
-  std::printf("  %-26s %-20s px %6u occl %.2f inliers %.3f conflicts %.3f hue %6.3f score %.3f\n", what.c_str(),
-              reason_name(r.verdict.reason), e.rendered_px, e.rendered_px ? double(e.occluded_px) / e.rendered_px : 0,
-              r.verdict.inlier_fraction, r.verdict.conflict_fraction, r.verdict.hue_consistency, r.verdict.score);
+  std::printf("  %-26s %-20s px %6u occl %.2f inliers %.3f conflicts %.3f hue %6.3f agree %6.3f score %.3f\n",
+              what.c_str(), reason_name(r.verdict.reason), e.rendered_px,
+              e.rendered_px ? double(e.occluded_px) / e.rendered_px : 0,
+              r.verdict.inlier_fraction, r.verdict.conflict_fraction, r.verdict.hue_consistency,
+              r.verdict.hue_agreement, r.verdict.score);
 }
 
 // ---------------------------------------------------------------------------------------------------- LM-O
@@ -249,6 +253,80 @@ TEST_F(Ycbv, AHypothesisHiddenBehindAnotherObjectIsNotRejectedForBeingHidden) {
     EXPECT_GT(m[0].evidence.occluded_px, m[0].evidence.rendered_px / 10);
     EXPECT_TRUE(m[0].verdict.accepted) << m[0].verdict.detail;
   }
+}
+
+/// `c` with its hue turned by `deg` degrees (HSV: saturation and value kept).
+Rgba8 hue_turned(Rgba8 c, double deg) {
+  const double r = c.r / 255.0, g = c.g / 255.0, b = c.b / 255.0;
+  const double mx = std::max({r, g, b}), mn = std::min({r, g, b}), d = mx - mn;
+  if (d <= 0) return c;
+  double h = mx == r ? std::fmod((g - b) / d + 6, 6) : mx == g ? (b - r) / d + 2 : (r - g) / d + 4;
+  h = std::fmod(h + deg / 60 + 6, 6);
+  const double x = d * (1 - std::abs(std::fmod(h, 2) - 1));
+  const int sector = static_cast<int>(h);
+  const std::array<double, 3> rgb = sector == 0 ? std::array<double, 3>{d, x, 0}
+                                    : sector == 1 ? std::array<double, 3>{x, d, 0}
+                                    : sector == 2 ? std::array<double, 3>{0, d, x}
+                                    : sector == 3 ? std::array<double, 3>{0, x, d}
+                                    : sector == 4 ? std::array<double, 3>{x, 0, d}
+                                                  : std::array<double, 3>{d, 0, x};
+  auto q = [&](double v) { return static_cast<uint8_t>(std::lround(std::clamp(v + mn, 0.0, 1.0) * 255)); };
+  return {q(rgb[0]), q(rgb[1]), q(rgb[2]), c.a};
+}
+
+TEST_F(Ycbv, AModelWhoseColoursAreTurnedFromRedToOrangeIsAHueMismatch) {
+  // Red and orange are 30 degrees apart in hue. Each photometric ground-truth object is verified at its pose with
+  // its own model and with the model's colours turned by +30 and by -30 degrees. The models' own colours are off
+  // the frame's by up to 45 degrees (the master chef can on frame 2, verify/verdict.hpp), so one of the two turns
+  // may bring them nearer to the frame; the other, the one that agrees less, turns them away and must be rejected
+  // as a hue mismatch, which the mean f_C alone (min_hue_agreement_over_chance 0) does not do.
+  const VerifyParams params;
+  VerifyParams mean_only = params;
+  mean_only.min_hue_agreement_over_chance = 0;
+  int objects = 0, mean_only_mismatches = 0;
+  for (const auto& scene : *scenes_) {
+    for (const BopGtEntry& g : scene->gt) {
+      const Model& m = scene->models.at(g.obj_id);
+      if (!m.has_photometric()) continue;
+      SCOPED_TRACE("obj " + std::to_string(g.obj_id));
+      RenderModelLibrary lib;
+      ASSERT_TRUE(lib.add(m).ok());
+      for (int k = 0; k < 2; ++k) {
+        Model turned = m;
+        turned.id = 1000 * (k + 1) + m.id;
+        for (Rgba8& c : turned.colors) c = hue_turned(c, k ? 30 : -30);
+        for (Rgba8& c : turned.texture.data) c = hue_turned(c, k ? 30 : -30);
+        ASSERT_TRUE(lib.add(turned).ok());
+      }
+      const std::vector<Hypothesis> hyps = {{m.id, g.T_cam_model, 1}, {1000 + m.id, g.T_cam_model, 1},
+                                            {2000 + m.id, g.T_cam_model, 1}};
+      auto backend = make_cpu_backend(lib, RenderParams{}, params.evidence);
+      auto run = [&](const VerifyParams& p) {
+        std::vector<HypothesisResult> out(hyps.size());
+        auto res = verify_hypotheses(*backend, scene->frame, hyps, p);
+        EXPECT_TRUE(res.ok()) << res.message();
+        if (res)
+          for (HypothesisResult& h : *res) out.at(h.index) = std::move(h);
+        return out;
+      };
+      const std::vector<HypothesisResult> r = run(params), mean = run(mean_only);
+      print("obj " + std::to_string(m.id) + " GT", r[0]);
+      print("  colours turned -30 deg", r[1]);
+      print("  colours turned +30 deg", r[2]);
+      EXPECT_TRUE(r[0].verdict.accepted) << r[0].verdict.detail;
+      ASSERT_GE(r[1].verdict.hue_agreement, 0);
+      ASSERT_GE(r[2].verdict.hue_agreement, 0);
+      const int away = r[1].verdict.hue_agreement < r[2].verdict.hue_agreement ? 1 : 2;
+      EXPECT_EQ(r[away].verdict.reason, RejectReason::HueMismatch) << r[away].verdict.detail;
+      EXPECT_LT(r[away].verdict.hue_agreement, r[0].verdict.hue_agreement);
+      mean_only_mismatches += mean[away].verdict.reason == RejectReason::HueMismatch;
+      ++objects;
+    }
+  }
+  EXPECT_EQ(objects, 5);  // frame 1: 8, 21; frame 2: 1, 3, 9 (the mug and the pitcher have no colour)
+  std::printf("  the mean f_C alone rejects %d of the %d turned-away models as a hue mismatch\n", mean_only_mismatches,
+              objects);
+  EXPECT_LE(mean_only_mismatches, 2);
 }
 
 TEST_F(Ycbv, ErrorsNameTheHypothesisAndTheFrame) {
