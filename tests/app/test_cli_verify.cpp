@@ -103,9 +103,15 @@ void expect_demo_verified(const fs::path& dir, const CliRun& r) {
     EXPECT_EQ(h.at("cam_R_m2c").size(), 9u);
     EXPECT_EQ(h.at("cam_t_m2c").size(), 3u);
     const json& e = h.at("evidence");
-    for (const char* k : {"rendered_px", "no_depth_px", "inlier_px", "occluded_px", "conflict_px", "hue_px", "gray_px",
-                          "hue_sum", "gray_sum", "score_sum"})
+    for (const char* k : {"rendered_px", "no_depth_px", "inlier_px", "occluded_px", "conflict_px", "hue_px",
+                          "hue_agree_px", "gray_px", "hue_sum", "gray_sum", "score_sum"})
       EXPECT_TRUE(e.contains(k)) << k;
+    // Hue agreement (verify/verdict.hpp) is judged where the hue consistency is, as a share of the hue pixels.
+    EXPECT_EQ(h.at("hue_agreement").is_null(), h.at("hue_consistency").is_null());
+    if (!h.at("hue_agreement").is_null()) {
+      EXPECT_DOUBLE_EQ(h.at("hue_agreement").get<double>(),
+                       e.at("hue_agree_px").get<double>() / e.at("hue_px").get<double>());
+    }
     // A decoy the cascade rejected coarsely (verify/cascade.hpp) has its evidence on that grid and no sites.
     const int coarse = h.at("coarse_stride").get<int>();
     EXPECT_GT(e.at("rendered_px").get<int>() * std::max(1, coarse * coarse), 500);

@@ -72,10 +72,19 @@ TEST(Service, DemoSceneMatchesHvsVerifyAndReturnsAValidGlb) {
   EXPECT_EQ(accepted, 4);
   EXPECT_GE(res.scene().collisions_size(), 2);
   EXPECT_GT(res.scene().score(), 0);
+  int hue_judged = 0;
   for (const auto& v : res.verifications()) {
     EXPECT_GT(v.cues().rendered_px(), 0u);
     EXPECT_THAT(v.detection_id(), HasSubstr("line_"));
+    // The hue agreement comes with the hue consistency: the share of the hue pixels that agree.
+    if (v.hue_consistency() >= 0 && v.accepted()) {
+      EXPECT_GT(v.cues().hue_px(), 0u);
+      EXPECT_DOUBLE_EQ(v.hue_agreement(), double(v.cues().hue_agree_px()) / v.cues().hue_px());
+      EXPECT_GT(v.hue_agreement(), 0.5);  // the demo's true parts are rendered from the same models
+      ++hue_judged;
+    }
   }
+  EXPECT_GT(hue_judged, 0);
   // The cascade (on by default, verify/cascade.hpp) rejects decoys coarsely; options.cascade "off" scores every
   // hypothesis at full resolution, with the same verdicts.
   std::map<int, bool> accepted_on;
