@@ -10,6 +10,7 @@ add_library(hvs_core
   solid.cpp
   depth_holes.cpp
   gltf_loader.cpp
+  gltf_parse.cpp
   gltf_accessor.cpp
   ply_loader.cpp
   pcd_loader.cpp
@@ -27,7 +28,7 @@ target_link_libraries(hvs_core
   PUBLIC Eigen3::Eigen nlohmann_json::nlohmann_json
   PRIVATE hvs::warnings opencv_core opencv_imgcodecs opencv_imgproc)
 
-# tinygltf (Debian libtinygltf-dev) is compiled into gltf_loader.cpp together with stb_image / stb_image_write
+# tinygltf (Debian libtinygltf-dev) is compiled into gltf_parse.cpp together with stb_image / stb_image_write
 # (libstb-dev, headers in /usr/include/stb). Other targets may include <tiny_gltf.h> (without defining
 # TINYGLTF_IMPLEMENTATION) and link hvs::core to use tinygltf's reader and writer.
 find_path(HVS_STB_INCLUDE_DIR stb_image.h PATH_SUFFIXES stb REQUIRED)

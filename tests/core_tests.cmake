@@ -4,7 +4,7 @@ set(HVS_CORE_TEST_LIBS hvs::core GTest::gmock)
 hvs_add_test(test_core_types SOURCES core/test_types.cpp LIBS ${HVS_CORE_TEST_LIBS})
 hvs_add_test(test_core_parallel SOURCES core/test_parallel.cpp LIBS ${HVS_CORE_TEST_LIBS})
 hvs_add_test(test_core_model SOURCES core/test_model.cpp LIBS ${HVS_CORE_TEST_LIBS})
-# test_gltf writes files with tinygltf's writer, compiled into hvs::core (gltf_loader.cpp).
+# test_gltf writes files with tinygltf's writer, compiled into hvs::core (gltf_parse.cpp).
 hvs_add_test(test_core_gltf SOURCES core/test_gltf.cpp core/test_util.cpp LIBS ${HVS_CORE_TEST_LIBS})
 hvs_add_test(test_core_ply SOURCES core/test_ply.cpp core/test_util.cpp LIBS ${HVS_CORE_TEST_LIBS})
 hvs_add_test(test_core_pcd SOURCES core/test_pcd.cpp core/test_util.cpp LIBS ${HVS_CORE_TEST_LIBS})
