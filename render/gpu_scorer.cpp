@@ -121,11 +121,11 @@ Result<std::unique_ptr<GpuScorer>> GpuScorer::create(const vk::Context& context,
 
 Result<std::vector<HypothesisEvidence>> GpuScorer::score(const ObservedFrame& observed,
                                                          const std::vector<Hypothesis>& hyps) {
-  return run(observed, hyps, nullptr, nullptr);
+  return run(observed, hyps, nullptr, nullptr, {});
 }
 
 Result<SceneEvidence> GpuScorer::score_scene(const ObservedFrame& observed, const std::vector<Hypothesis>& hyps,
-                                             const ComposeParams& compose) {
+                                             const ComposeParams& compose, const CellsKeep& keep) {
   if (Status s = compose.validate(); !s) return s.error();
   if (!impl_->compose) {
     auto c = gpu::ComposePass::create(impl_->ctx);
@@ -133,7 +133,7 @@ Result<SceneEvidence> GpuScorer::score_scene(const ObservedFrame& observed, cons
     impl_->compose = std::move(c).value();
   }
   SceneEvidence out;
-  auto ev = run(observed, hyps, &compose, &out.cells);
+  auto ev = run(observed, hyps, &compose, &out.cells, keep);
   if (!ev) return ev.error();
   out.evidence = std::move(ev).value();
   return out;
@@ -198,7 +198,8 @@ std::vector<ScenePage> pack_overlap_groups(std::vector<gpu::Placement> placed, i
 
 Result<std::vector<HypothesisEvidence>> GpuScorer::run(const ObservedFrame& observed,
                                                        const std::vector<Hypothesis>& hyps,
-                                                       const ComposeParams* compose, SceneCells* cells) {
+                                                       const ComposeParams* compose, SceneCells* cells,
+                                                       const CellsKeep& keep) {
   stats_ = {};
   gpu::RendererState& st = renderer_->state();
   Impl& im = *impl_;
@@ -344,7 +345,10 @@ Result<std::vector<HypothesisEvidence>> GpuScorer::run(const ObservedFrame& obse
     }
   }
   if (compose) {
-    auto c = build_cells_from_records(observed.stride, out, near_single, records.data(), records.size());
+    std::vector<uint8_t> flags;
+    if (keep) flags = keep(out);
+    auto c = build_cells_from_records(observed.stride, out, near_single, records.data(), records.size(),
+                                      keep ? &flags : nullptr);
     if (!c) return c.error();
     *cells = std::move(c).value();
   }

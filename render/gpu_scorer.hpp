@@ -24,9 +24,10 @@ class GpuScorer {
   Result<std::vector<HypothesisEvidence>> score(const ObservedFrame& observed, const std::vector<Hypothesis>& hyps);
 
   /// Evidence and the scene cells (render/scene_cells.hpp) in one pass: the composition runs on each atlas page
-  /// right after its evidence; hypotheses whose tiles overlap are kept on one page.
+  /// right after its evidence; hypotheses whose tiles overlap are kept on one page. `keep`: which hypotheses'
+  /// entries the cells keep, from the evidence (render/scene_cells.hpp CellsKeep; empty: all).
   Result<SceneEvidence> score_scene(const ObservedFrame& observed, const std::vector<Hypothesis>& hyps,
-                                    const ComposeParams& compose);
+                                    const ComposeParams& compose, const CellsKeep& keep = {});
 
   /// Rendering on the same device and atlas (e.g. for overlays).
   GpuRenderer& renderer() { return *renderer_; }
@@ -36,7 +37,8 @@ class GpuScorer {
   struct Impl;
   GpuScorer() = default;
   Result<std::vector<HypothesisEvidence>> run(const ObservedFrame& observed, const std::vector<Hypothesis>& hyps,
-                                              const ComposeParams* compose, SceneCells* cells);
+                                              const ComposeParams* compose, SceneCells* cells,
+                                              const CellsKeep& keep);
   std::unique_ptr<GpuRenderer> renderer_;
   std::unique_ptr<Impl> impl_;
   GpuRenderStats stats_;

@@ -4,6 +4,7 @@
 #include <cmath>
 #include <cstdlib>
 #include <cstring>
+#include <map>
 #include <numeric>
 #include <string>
 
@@ -243,10 +244,14 @@ bool pixel_entry(const ObservedFrame& obs, const TileRender& t, const NearBox& b
 
 Result<SceneCells> build_cells(const ObservedFrame& obs, const std::vector<TileRender>& tiles,
                                const std::vector<Hypothesis>& hyps, const RenderModelLibrary& models,
-                               const EvidenceParams& evidence, const ComposeParams& compose) {
+                               const EvidenceParams& evidence, const ComposeParams& compose,
+                               const std::vector<uint8_t>* keep) {
   if (Status s = compose.validate(); !s) return s.error();
   if (tiles.size() != hyps.size())
     return Error{"build_cells: " + std::to_string(tiles.size()) + " tiles for " + std::to_string(hyps.size()) +
+                 " hypotheses"};
+  if (keep && keep->size() != hyps.size())
+    return Error{"build_cells: " + std::to_string(keep->size()) + " keep flags for " + std::to_string(hyps.size()) +
                  " hypotheses"};
   const int W = obs.depth.width, H = obs.depth.height;
   const uint32_t min_sat8 = min_saturation8(evidence.min_saturation);
@@ -263,6 +268,7 @@ Result<SceneCells> build_cells(const ObservedFrame& obs, const std::vector<TileR
     if (r.u0 < 0 || r.v0 < 0 || r.u0 + r.width > W || r.v0 + r.height > H || tiles[i].depth.width != r.width ||
         tiles[i].depth.height != r.height || tiles[i].color.width != r.width || tiles[i].color.height != r.height)
       return Error{"build_cells: tile " + std::to_string(i) + " does not match its ROI or the frame"};
+    if (keep && !(*keep)[i]) continue;  // no entries: as if removed from every pixel afterwards
     live.push_back(static_cast<int>(i));
   }
   // Rows in contiguous blocks, one builder per thread, merged at the end (the cells are canonical: the same
@@ -305,13 +311,60 @@ Result<SceneCells> build_cells(const ObservedFrame& obs, const std::vector<TileR
   return builders[0].finish(obs.stride, std::move(photometric));
 }
 
+SceneCells keep_entries(const SceneCells& in, const std::vector<uint8_t>& keep) {
+  std::map<std::string, uint32_t> index;
+  std::vector<Cell> cells;
+  std::vector<std::vector<CellEntry>> entries;
+  std::string key;
+  std::vector<CellEntry> kept;
+  for (const Cell& c : in.cells) {
+    key.clear();
+    kept.clear();
+    for (uint32_t k = 0; k < c.count; ++k) {
+      const CellEntry& e = in.entries[c.first + k];
+      if (!keep[e.hyp]) continue;
+      kept.push_back(e);
+      const uint32_t w = static_cast<uint32_t>(e.hyp) << 3 | static_cast<uint32_t>(e.state);
+      key.append(reinterpret_cast<const char*>(&w), sizeof w);
+    }
+    if (kept.empty()) continue;
+    auto [it, fresh] = index.try_emplace(key, static_cast<uint32_t>(cells.size()));
+    if (fresh) {
+      cells.push_back({0, 0, static_cast<uint32_t>(kept.size())});
+      entries.push_back(kept);
+      for (CellEntry& e : entries.back()) e.hue_sum = e.gray_sum = 0;
+    }
+    cells[it->second].pixels += c.pixels;
+    for (size_t k = 0; k < kept.size(); ++k) {
+      entries[it->second][k].hue_sum += kept[k].hue_sum;
+      entries[it->second][k].gray_sum += kept[k].gray_sum;
+    }
+  }
+  SceneCells out;
+  out.stride = in.stride;
+  out.hypotheses = in.hypotheses;
+  out.photometric = in.photometric;
+  for (const auto& [k, i] : index) {  // key order: canonical
+    Cell c = cells[i];
+    c.first = static_cast<uint32_t>(out.entries.size());
+    out.cells.push_back(c);
+    out.entries.insert(out.entries.end(), entries[i].begin(), entries[i].end());
+  }
+  return out;
+}
+
+
 Result<SceneCells> build_cells_from_records(int stride, const std::vector<HypothesisEvidence>& evidence,
                                             const std::vector<uint32_t>& near_single_px, const uint32_t* rec,
-                                            size_t words) {
+                                            size_t words, const std::vector<uint8_t>* keep) {
   const size_t n = evidence.size();
   if (near_single_px.size() != n)
     return Error{"build_cells_from_records: " + std::to_string(near_single_px.size()) + " near counters for " +
                  std::to_string(n) + " hypotheses"};
+  if (keep && keep->size() != n)
+    return Error{"build_cells_from_records: " + std::to_string(keep->size()) + " keep flags for " +
+                 std::to_string(n) + " hypotheses"};
+  auto kept = [&](size_t h) { return !keep || (*keep)[h]; };
   // Per hypothesis and state: pixels and sums that lie in multi-entry pixels.
   struct Multi {
     uint64_t px[5] = {0, 0, 0, 0, 0};
@@ -352,7 +405,7 @@ Result<SceneCells> build_cells_from_records(int stride, const std::vector<Hypoth
         ++m.px[state];
         m.hue += e.hue;
         m.gray += e.gray;
-        px.push_back(e);
+        if (kept(hyp)) px.push_back(e);
       }
     }
     builder.add_pixel(px);
@@ -371,6 +424,7 @@ Result<SceneCells> build_cells_from_records(int stride, const std::vector<Hypoth
                      state_name(static_cast<PixelState>(s)) + " pixels than its evidence"};
     if (m.hue > hue || m.gray > gray)
       return Error{"scene records give hypothesis " + std::to_string(h) + " more colour than its evidence"};
+    if (!kept(h)) continue;
     for (int s = 0; s < 4; ++s) {
       const bool inl = s == static_cast<int>(PixelState::Inlier);
       builder.add_single(static_cast<int32_t>(h), static_cast<PixelState>(s), static_cast<uint32_t>(totals[s] - m.px[s]),

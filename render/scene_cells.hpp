@@ -22,6 +22,7 @@
 // its entries in multi-entry pixels (plus one counter of single Near pixels). Multi-entry pixels come back as
 // compact records and are reduced into cells here (build_cells_from_records).
 #include <cstdint>
+#include <functional>
 #include <string>
 #include <unordered_map>
 #include <vector>
@@ -83,6 +84,18 @@ struct SceneCells {
     return photometric[e.hyp] ? e.hue_sum / 128.0 + e.gray_sum / 255.0 : static_cast<double>(c.pixels);
   }
 };
+
+/// The cells with only the entries of the hypotheses that `keep` flags (one flag per hypothesis), and cells that
+/// then have equal entries merged; cells left without entries are dropped. Exact (integer sums) and canonical.
+SceneCells keep_entries(const SceneCells& cells, const std::vector<uint8_t>& keep);
+
+/// Which hypotheses' entries the cells keep, decided from the measured evidence (request order) once it is known
+/// and before the cells are built. The others' entries are left out of every pixel -- the cells are those of all
+/// hypotheses with the left-out entries removed and cells that then have equal entries merged -- so a caller
+/// that removes them afterwards anyway (keep_entries in verify/scene.cpp: hypotheses rejected on their own are
+/// never members) gets the same cells for a fraction of the work: frame 2 of the YCB-V sample keeps 74 k of
+/// 623 k entries in its last explaining-away round. An empty function keeps every hypothesis.
+using CellsKeep = std::function<std::vector<uint8_t>(const std::vector<HypothesisEvidence>&)>;
 
 /// Per-hypothesis evidence and the frame's scene cells, measured together.
 struct SceneEvidence {
@@ -146,16 +159,20 @@ bool pixel_entry(const ObservedFrame& obs, const TileRender& tile, const NearBox
                  float d_obs, const float p[3], CellBuilder::PixelEntry& entry);
 
 /// CPU reference: the cells of `hyps` from their tiles (any renderer, one tile per hypothesis in request order)
-/// against `observed`, every pixel composed here.
+/// against `observed`, every pixel composed here. With `keep` (one flag per hypothesis), only the flagged
+/// hypotheses' entries (CellsKeep).
 Result<SceneCells> build_cells(const ObservedFrame& observed, const std::vector<TileRender>& tiles,
                                const std::vector<Hypothesis>& hyps, const RenderModelLibrary& models,
-                               const EvidenceParams& evidence, const ComposeParams& compose);
+                               const EvidenceParams& evidence, const ComposeParams& compose,
+                               const std::vector<uint8_t>* keep = nullptr);
 
 /// The GPU path's reduction: single-entry cells from the evidence counters minus the recorded entries, the rest
 /// from the records (merged by pixel: a group split over atlas pages records every pixel, in parts). Record layout (32-bit words): pixel index, n, then per entry
 /// (hyp | state << 24 | kind << 28, value, depth bits), kind 0 = no colour value, 1 = hue, 2 = intensity.
+/// With `keep`, only the flagged hypotheses' entries (CellsKeep); every record is still checked.
 Result<SceneCells> build_cells_from_records(int stride, const std::vector<HypothesisEvidence>& evidence,
                                             const std::vector<uint32_t>& near_single_px,
-                                            const uint32_t* records, size_t words);
+                                            const uint32_t* records, size_t words,
+                                            const std::vector<uint8_t>* keep = nullptr);
 
 }  // namespace hvs

@@ -17,8 +17,8 @@ class GpuBackend final : public EvidenceBackend {
     return scorer_->score(observed, hyps);
   }
   Result<SceneEvidence> score_scene(const ObservedFrame& observed, const std::vector<Hypothesis>& hyps,
-                                    const ComposeParams& compose) override {
-    return scorer_->score_scene(observed, hyps, compose);
+                                    const ComposeParams& compose, const CellsKeep& keep) override {
+    return scorer_->score_scene(observed, hyps, compose, keep);
   }
   // The GPU renders cheaply; the CPU reference that scores coarse levels keeps its renders.
   void keep_renders(bool on) override {

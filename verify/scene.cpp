@@ -62,50 +62,6 @@ double lowest_point(const RenderModel& m, const Pose& T, const Plane& plane) {
   return lo;
 }
 
-/// The cells with the entries of non-candidates removed (they are never members, so they never change a cell's
-/// value) and cells that then have the same entries merged: exact, and far fewer cells to evaluate.
-SceneCells only_candidates(const SceneCells& in, const std::vector<uint8_t>& candidate) {
-  std::map<std::string, uint32_t> index;
-  std::vector<Cell> cells;
-  std::vector<std::vector<CellEntry>> entries;
-  std::string key;
-  std::vector<CellEntry> kept;
-  for (const Cell& c : in.cells) {
-    key.clear();
-    kept.clear();
-    for (uint32_t k = 0; k < c.count; ++k) {
-      const CellEntry& e = in.entries[c.first + k];
-      if (!candidate[e.hyp]) continue;
-      kept.push_back(e);
-      const uint32_t w = static_cast<uint32_t>(e.hyp) << 3 | static_cast<uint32_t>(e.state);
-      key.append(reinterpret_cast<const char*>(&w), sizeof w);
-    }
-    if (kept.empty()) continue;
-    auto [it, fresh] = index.try_emplace(key, static_cast<uint32_t>(cells.size()));
-    if (fresh) {
-      cells.push_back({0, 0, static_cast<uint32_t>(kept.size())});
-      entries.push_back(kept);
-      for (CellEntry& e : entries.back()) e.hue_sum = e.gray_sum = 0;
-    }
-    cells[it->second].pixels += c.pixels;
-    for (size_t k = 0; k < kept.size(); ++k) {
-      entries[it->second][k].hue_sum += kept[k].hue_sum;
-      entries[it->second][k].gray_sum += kept[k].gray_sum;
-    }
-  }
-  SceneCells out;
-  out.stride = in.stride;
-  out.hypotheses = in.hypotheses;
-  out.photometric = in.photometric;
-  for (const auto& [k, i] : index) {  // key order: canonical
-    Cell c = cells[i];
-    c.first = static_cast<uint32_t>(out.entries.size());
-    out.cells.push_back(c);
-    out.entries.insert(out.entries.end(), entries[i].begin(), entries[i].end());
-  }
-  return out;
-}
-
 }  // namespace
 
 Result<SceneProblem> make_scene_problem(SceneCells cells, const std::vector<Hypothesis>& hyps,
@@ -198,7 +154,7 @@ Result<SceneProblem> make_scene_problem(SceneCells cells, const std::vector<Hypo
         if (j != i && pb.candidate[j] && boxes_intersect(grown[i], full[j])) pb.supporters[i].push_back(static_cast<int>(j));
     }
 
-  pb.cells = only_candidates(pb.cells, pb.candidate);
+  pb.cells = keep_entries(pb.cells, pb.candidate);  // non-candidates never change a cell's value
 
   // Groups: union of candidates that share a cell, collide or may support one another.
   std::vector<int> parent(n);

@@ -47,7 +47,7 @@ Result<SceneVerification> verify_scene(EvidenceBackend& backend, const RenderMod
     used.compose.plane[3] = static_cast<float>(support->d);
   }
   // The cascade's rejections are never candidates: the cells of the survivors alone are those of every hypothesis
-  // with the non-candidates' entries removed, which is all the search reads (verify/scene.cpp only_candidates).
+  // with the non-candidates' entries removed, which is all the search reads (keep_entries in verify/scene.cpp).
   CascadeOutcome cascade = run_cascade(backend, frame, hyps, params);
   if (memo) {  // survivors rejected alone before: their kept evidence stands in for a measurement (stride 0)
     std::vector<int> todo;
@@ -57,8 +57,19 @@ Result<SceneVerification> verify_scene(EvidenceBackend& backend, const RenderMod
     }
     cascade.survivors = std::move(todo);
   }
+  // Hypotheses that fail on their own evidence are never candidates either (scene.candidates_must_pass): the
+  // cells leave their entries out from the start, as keep_entries would afterwards (render/scene_cells.hpp
+  // CellsKeep), so the same cells cost a fraction of the work. The verdict is the one judge_all gives below.
+  const VerifyParams judged = detail::judged_params(params);
+  CellsKeep keep;
+  if (scene.candidates_must_pass)
+    keep = [&judged](const std::vector<HypothesisEvidence>& ev) {
+      std::vector<uint8_t> flags(ev.size());
+      for (size_t k = 0; k < ev.size(); ++k) flags[k] = judge(ev[k], judged).accepted;
+      return flags;
+    };
   auto measured = detail::score_survivors(hyps, cascade, [&](const std::vector<Hypothesis>& h) {
-    return backend.score_scene(*observed, h, used.compose);
+    return backend.score_scene(*observed, h, used.compose, keep);
   });
   if (!measured) return measured.error();
   const size_t survivors = cascade.survivors.size();

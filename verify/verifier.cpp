@@ -38,7 +38,7 @@ class CpuBackend final : public EvidenceBackend {
   }
 
   Result<SceneEvidence> score_scene(const ObservedFrame& observed, const std::vector<Hypothesis>& hyps,
-                                    const ComposeParams& compose) override {
+                                    const ComposeParams& compose, const CellsKeep& keep) override {
     if (Status s = evidence_.validate(); !s) return s.error();
     auto tiles = keep_ ? tiles_reusing(observed.camera, hyps) : renderer_.render_tiles(observed.camera, hyps);
     if (!tiles) return tiles.error();
@@ -48,7 +48,9 @@ class CpuBackend final : public EvidenceBackend {
       if (!m) return Error{"hypothesis " + std::to_string(i) + ": unknown model id " + std::to_string(hyps[i].model_id)};
       out.evidence.push_back(score_tile(observed, (*tiles)[i], hyps[i].T_cam_model, m->sites, m->photometric, evidence_));
     }
-    auto cells = build_cells(observed, *tiles, hyps, models_, evidence_, compose);
+    std::vector<uint8_t> flags;
+    if (keep) flags = keep(out.evidence);
+    auto cells = build_cells(observed, *tiles, hyps, models_, evidence_, compose, keep ? &flags : nullptr);
     if (!cells) return cells.error();
     out.cells = std::move(cells).value();
     return out;
@@ -109,13 +111,18 @@ std::unique_ptr<EvidenceBackend> make_cpu_backend(const RenderModelLibrary& mode
 
 namespace detail {
 
-std::vector<HypothesisResult> judge_all(std::vector<HypothesisEvidence>&& evidence, const std::vector<Hypothesis>& hyps,
-                                        const VerifyParams& params) {
+VerifyParams judged_params(const VerifyParams& params) {
   // Pixel-count thresholds are in frame pixels: on a grid of stride s each sample stands for s^2 of them.
   VerifyParams judged = params;
   const uint32_t area = static_cast<uint32_t>(params.pixel_stride * params.pixel_stride);
   judged.min_visible_px = (params.min_visible_px + area - 1) / area;
   judged.min_hue_px = (params.min_hue_px + area - 1) / area;
+  return judged;
+}
+
+std::vector<HypothesisResult> judge_all(std::vector<HypothesisEvidence>&& evidence, const std::vector<Hypothesis>& hyps,
+                                        const VerifyParams& params) {
+  const VerifyParams judged = judged_params(params);
   std::vector<HypothesisResult> results(hyps.size());
   for (size_t i = 0; i < hyps.size(); ++i) {
     HypothesisResult& r = results[i];

@@ -36,9 +36,14 @@ class EvidenceBackend {
   /// Evidence for each hypothesis, in request order. Errors name the hypothesis.
   virtual Result<std::vector<HypothesisEvidence>> score(const ObservedFrame& observed,
                                                         const std::vector<Hypothesis>& hyps) = 0;
-  /// Evidence plus the scene cells for composition (render/scene_cells.hpp).
+  /// Evidence plus the scene cells for composition (render/scene_cells.hpp), with only the entries of the
+  /// hypotheses that `keep` flags from their evidence (CellsKeep; empty: all).
   virtual Result<SceneEvidence> score_scene(const ObservedFrame& observed, const std::vector<Hypothesis>& hyps,
-                                            const ComposeParams& compose) = 0;
+                                            const ComposeParams& compose, const CellsKeep& keep) = 0;
+  Result<SceneEvidence> score_scene(const ObservedFrame& observed, const std::vector<Hypothesis>& hyps,
+                                    const ComposeParams& compose) {
+    return score_scene(observed, hyps, compose, {});
+  }
   /// On: score and score_scene keep their renders and reuse them for hypotheses they meet again on the same camera
   /// (the explaining-away rounds of recognize verify every earlier candidate again, on the cascade's grids too);
   /// off drops them. Only for calls on one model library and one frame that do not change meanwhile. Backends that
@@ -110,6 +115,9 @@ inline double bop_result_score(const HypothesisResult& r, bool scene_search, int
 }
 
 namespace detail {
+/// `params` as judge() applies them to evidence on the grid of params.pixel_stride: the pixel-count thresholds,
+/// given in frame pixels, in grid samples (each stands for stride^2 frame pixels).
+VerifyParams judged_params(const VerifyParams& params);
 /// Verdicts on each hypothesis's own evidence, in request order (sites reported in frame pixels).
 std::vector<HypothesisResult> judge_all(std::vector<HypothesisEvidence>&& evidence, const std::vector<Hypothesis>& hyps,
                                         const VerifyParams& params);

@@ -2,6 +2,8 @@
 // build_cells on the GPU's own tiles: identical cells (exact integer sums), on the real YCB-Video frame with
 // decoys at full resolution and on a grid of stride 2, across several atlas pages, with a record buffer that
 // has to grow; and the same best scene from the GPU and the CPU backends.
+#include <algorithm>
+
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 
@@ -185,6 +187,79 @@ TEST_F(GpuSceneTest, OverlapGroupsStayWholeOnOnePageEachWhenTheAtlasIsSmall) {
   size_t multi = 0;
   for (const Cell& c : gpu->cells.cells) multi += c.count > 1;
   EXPECT_GT(multi, 20u);
+}
+
+TEST_F(GpuSceneTest, CellsKeptFromTheEvidenceAreTheCellsWithTheOthersEntriesRemoved) {
+  // keep (render/scene_cells.hpp CellsKeep) decides from the measured evidence which hypotheses' entries the cells
+  // keep: the GPU and the CPU reference must give the cells of all hypotheses with the others' entries removed and
+  // equal cells merged (keep_entries), with the same evidence, and on a split over atlas pages too.
+  auto obs = prepare_observed(scene_->frame, 2);
+  ASSERT_TRUE(obs.ok());
+  const auto hyps = hypotheses();
+  std::vector<HypothesisEvidence> seen;
+  std::vector<uint8_t> flags;
+  const CellsKeep keep = [&](const std::vector<HypothesisEvidence>& ev) {
+    seen = ev;
+    flags.assign(ev.size(), 0);
+    for (size_t k = 0; k < ev.size(); ++k) flags[k] = k % 3 != 1 && ev[k].inlier_px > 0;
+    return flags;
+  };
+  auto entries_of = [](const SceneCells& c, const std::vector<uint8_t>& f, bool kept) {
+    size_t n = 0;
+    for (const CellEntry& e : c.entries) n += (f[e.hyp] != 0) == kept;
+    return n;
+  };
+  GpuRendererOptions small;
+  small.atlas_size = 320;  // grown to the 320x240 grid: more than one page
+  for (const GpuRendererOptions& options : {GpuRendererOptions{}, small}) {
+    auto s = GpuScorer::create(*ctx_, scene_->lib, {}, {}, options);
+    ASSERT_TRUE(s.ok()) << s.message();
+    scorer_ = std::move(s).value();
+    auto all = scorer_->score_scene(*obs, hyps, {});
+    ASSERT_TRUE(all.ok()) << all.message();
+    auto some = scorer_->score_scene(*obs, hyps, {}, keep);
+    ASSERT_TRUE(some.ok()) << some.message();
+    ASSERT_EQ(flags.size(), hyps.size());
+    ASSERT_EQ(seen.size(), hyps.size());
+    for (size_t k = 0; k < hyps.size(); ++k) {
+      EXPECT_EQ(seen[k].inlier_px, some->evidence[k].inlier_px) << k;  // keep saw the evidence returned
+      EXPECT_EQ(some->evidence[k].inlier_px, all->evidence[k].inlier_px) << k;
+      EXPECT_EQ(some->evidence[k].hue_sum, all->evidence[k].hue_sum) << k;
+    }
+    const size_t kept = std::count(flags.begin(), flags.end(), 1), left_out = hyps.size() - kept;
+    ASSERT_GT(kept, 5u);
+    ASSERT_GT(left_out, 5u);
+    ASSERT_GT(entries_of(all->cells, flags, false), 0u) << "the left-out hypotheses must have entries";
+    EXPECT_EQ(entries_of(some->cells, flags, false), 0u);
+    const SceneCells expected = keep_entries(all->cells, flags);
+    EXPECT_GT(expected.entries.size(), 20u);
+    ASSERT_EQ(some->cells.cells.size(), expected.cells.size());
+    for (size_t c = 0; c < expected.cells.size(); ++c) {
+      EXPECT_EQ(some->cells.cells[c].pixels, expected.cells[c].pixels) << "cell " << c;
+      EXPECT_EQ(some->cells.cells[c].count, expected.cells[c].count) << "cell " << c;
+    }
+    EXPECT_TRUE(some->cells.entries == expected.entries);
+    if (options.atlas_size == small.atlas_size) {
+      EXPECT_GT(scorer_->last_stats().pages, 1);
+    }
+  }
+  // The CPU reference on the same tiles.
+  auto tiles = scorer_->renderer().render_tiles(obs->camera, hyps);
+  ASSERT_TRUE(tiles.ok());
+  auto all = build_cells(*obs, *tiles, hyps, scene_->lib, {}, {});
+  auto some = build_cells(*obs, *tiles, hyps, scene_->lib, {}, {}, &flags);
+  ASSERT_TRUE(all.ok() && some.ok());
+  const SceneCells expected = keep_entries(*all, flags);
+  ASSERT_EQ(some->cells.size(), expected.cells.size());
+  EXPECT_TRUE(some->entries == expected.entries);
+  // Flags that do not cover the request are an error naming the counts.
+  std::vector<uint8_t> short_flags(hyps.size() - 1, 1);
+  auto bad = build_cells(*obs, *tiles, hyps, scene_->lib, {}, {}, &short_flags);
+  ASSERT_FALSE(bad.ok());
+  EXPECT_THAT(bad.message(), ::testing::HasSubstr("keep flags"));
+  auto bad_gpu = scorer_->score_scene(*obs, hyps, {}, [&](const std::vector<HypothesisEvidence>&) { return short_flags; });
+  ASSERT_FALSE(bad_gpu.ok());
+  EXPECT_THAT(bad_gpu.message(), ::testing::HasSubstr("keep flags"));
 }
 
 TEST_F(GpuSceneTest, RecordsBeyondTheLimitAreAClearError) {

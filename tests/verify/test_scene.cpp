@@ -338,9 +338,9 @@ class CountingBackend final : public EvidenceBackend {
     return inner_->score(o, h);
   }
   Result<SceneEvidence> score_scene(const ObservedFrame& o, const std::vector<Hypothesis>& h,
-                                    const ComposeParams& c) override {
+                                    const ComposeParams& c, const CellsKeep& keep) override {
     full_ += h.size();
-    return inner_->score_scene(o, h, c);
+    return inner_->score_scene(o, h, c, keep);
   }
   std::optional<Rect> tile_roi(const Camera& c, const Hypothesis& h) const override { return inner_->tile_roi(c, h); }
   size_t full() const { return full_; }
