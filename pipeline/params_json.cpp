@@ -248,6 +248,7 @@ void visit(F& f, SearchParams& p) {
   f("ga_stall_generations", p.ga_stall_generations);
   f("ga_seed_greedy", p.ga_seed_greedy);
   f("seed", p.seed);
+  f("threads", p.threads);
 }
 
 template <class F>

@@ -8,6 +8,7 @@
 #include <random>
 #include <unordered_map>
 
+#include "core/parallel.hpp"
 #include "verify/scene_eval.hpp"
 
 namespace hvs {
@@ -35,6 +36,7 @@ Status SearchParams::validate() const {
   if (fallback == SearchMethod::Exhaustive || fallback == SearchMethod::None)
     return bad("fallback must be greedy or ga");
   if (max_evaluations < 1) return bad("max_evaluations must be >= 1");
+  if (threads < 0) return bad("threads must be >= 0 (got " + std::to_string(threads) + ")");
   if (!(max_exhaustive_work > 0)) return bad("max_exhaustive_work must be > 0");
   if (ga_population < 4 || ga_population > 4096) return bad("ga_population must be in [4, 4096]");
   if (!(ga_crossover >= 0 && ga_crossover <= 1)) return bad("ga_crossover must be in [0, 1]");
@@ -49,16 +51,18 @@ namespace {
 constexpr double kEps = 1e-9;
 constexpr double kNegInf = -std::numeric_limits<double>::infinity();
 
-/// Incrementally maintained score of one group's subset: flipping a member recomputes only its cells.
+/// Incrementally maintained score of one group's subset: flipping a member recomputes only its cells. The sums
+/// are exact (detail::CellCounts; the floating costs are whole pixels), so value() is a function of the subset
+/// alone, whatever the flips that reached it: copies of a state can score subsets in any order, on any thread.
 class GroupState {
  public:
   GroupState(const SceneProblem& pb, const std::vector<int>& members, const std::vector<std::vector<int>>& cells_of,
              const std::vector<std::vector<int>>& supported_by_me)
       : pb_(pb), members_(members), cells_of_(cells_of), supports_(supported_by_me), in_(pb.hypotheses, 0) {
-    value_.assign(pb.cells.cells.size(), 0.0);
+    counts_.assign(pb.cells.cells.size(), detail::CellCounts{});
   }
 
-  double value() const { return total_ - pb_.params.floating_weight * floating_; }
+  double value() const { return detail::counts_value(pb_, total_) - pb_.params.floating_weight * floating_; }
   bool consistent() const { return collisions_ == 0; }
   bool member(int h) const { return in_[h] != 0; }
   const std::vector<uint8_t>& in() const { return in_; }
@@ -83,9 +87,10 @@ class GroupState {
       if (in_[f]) after += detail::floating_term(pb_, f, in_);
     floating_ += after - before;
     for (int c : cells_of_[h]) {
-      double& v = value_[c];
-      const double nv = detail::cell_value(pb_, pb_.cells.cells[c], in_);
-      total_ += nv - v;
+      detail::CellCounts& v = counts_[c];
+      const detail::CellCounts nv = detail::cell_counts(pb_, pb_.cells.cells[c], in_);
+      total_ -= v;
+      total_ += nv;
       v = nv;
     }
   }
@@ -117,8 +122,9 @@ class GroupState {
   const std::vector<std::vector<int>>& cells_of_;
   const std::vector<std::vector<int>>& supports_;
   std::vector<uint8_t> in_;
-  std::vector<double> value_;  // current value of each cell (only the group's cells change)
-  double total_ = 0, floating_ = 0;
+  std::vector<detail::CellCounts> counts_;  // current terms of each cell (only the group's cells change)
+  detail::CellCounts total_;
+  double floating_ = 0;  // sum of whole-pixel costs: exact
   int collisions_ = 0;
 };
 
@@ -233,25 +239,48 @@ Outcome genetic(GroupState& st, const std::vector<int>& members, const SearchPar
       }
     }
   };
-  auto fitness = [&](const std::vector<uint8_t>& x) {
-    st.set(x);
-    ++o.evaluations;
-    return st.value();
-  };
   struct Ind {
     std::vector<uint8_t> x;
-    double f;
+    double f = 0;
+  };
+  // Fitness of a batch (a generation's new individuals): the values depend on the subsets alone (GroupState), so
+  // copies of the state score contiguous parts of the batch on their own threads -- each part in nearest-first
+  // order, the next subset the one fewest flips away -- and the search is the same on any number of threads.
+  std::vector<GroupState> workers(std::max<size_t>(1, worker_count(static_cast<size_t>(p.threads))), st);
+  auto evaluate = [&](std::vector<Ind>& batch, size_t first) {
+    const size_t count = batch.size() - first;
+    const size_t parts = std::min(workers.size(), count);
+    parallel_ranges(count, parts, [&](size_t part, size_t begin, size_t end) {
+      GroupState& w = workers[part];
+      std::vector<uint8_t> at = w.get();
+      std::vector<size_t> todo;
+      for (size_t i = first + begin; i < first + end; ++i) todo.push_back(i);
+      while (!todo.empty()) {
+        size_t pick = 0, fewest = SIZE_MAX;
+        for (size_t t = 0; t < todo.size(); ++t) {
+          size_t flips = 0;
+          for (int k = 0; k < n; ++k) flips += at[k] != batch[todo[t]].x[k];
+          if (flips < fewest) fewest = flips, pick = t;
+        }
+        Ind& ind = batch[todo[pick]];
+        w.set(ind.x);
+        ind.f = w.value();
+        at = ind.x;
+        todo.erase(todo.begin() + static_cast<std::ptrdiff_t>(pick));
+      }
+    });
+    o.evaluations += count;
   };
   std::vector<Ind> pop;
-  pop.push_back({seed_solution.best, fitness(seed_solution.best)});
-  pop.push_back({std::vector<uint8_t>(n, 0), fitness(std::vector<uint8_t>(n, 0))});
+  pop.push_back({seed_solution.best});
+  pop.push_back({std::vector<uint8_t>(n, 0)});
   while (static_cast<int>(pop.size()) < p.ga_population) {
     std::vector<uint8_t> x(n);
     for (auto& b : x) b = uni(rng) < 0.5;
     repair(x);
-    const double f = fitness(x);
-    pop.push_back({std::move(x), f});
+    pop.push_back({std::move(x)});
   }
+  evaluate(pop, 0);
   auto by_fitness = [](const Ind& a, const Ind& b) { return a.f > b.f; };
   std::stable_sort(pop.begin(), pop.end(), by_fitness);
   double best = pop.front().f;
@@ -264,7 +293,9 @@ Outcome genetic(GroupState& st, const std::vector<int>& members, const SearchPar
       const Ind& b = pop[any(rng)];
       return a.f >= b.f ? a : b;
     };
-    while (static_cast<int>(next.size()) < p.ga_population && o.evaluations < p.max_evaluations) {
+    const uint64_t children =
+        std::min<uint64_t>(static_cast<uint64_t>(p.ga_population - p.ga_elite), p.max_evaluations - o.evaluations);
+    for (uint64_t c = 0; c < children; ++c) {
       const Ind& a = tournament();
       const Ind& b = tournament();
       std::vector<uint8_t> x = a.x;
@@ -274,12 +305,11 @@ Outcome genetic(GroupState& st, const std::vector<int>& members, const SearchPar
       for (int k = 0; k < n; ++k)
         if (uni(rng) < pm) x[k] = !x[k];
       repair(x);
-      const double f = fitness(x);
-      next.push_back({std::move(x), f});
+      next.push_back({std::move(x)});
     }
+    evaluate(next, static_cast<size_t>(p.ga_elite));
     pop = std::move(next);
     std::stable_sort(pop.begin(), pop.end(), by_fitness);
-    // relative: the incremental sums carry rounding of ~1e-12 per flip
     if (pop.front().f > best + 1e-9 * std::max(1.0, std::abs(best))) best = pop.front().f, stall = 0;
     else ++stall;
   }

@@ -477,6 +477,46 @@ TEST_F(YcbvScene, GreedyAndGeneticSearchesReachTheExactOptimumAndAreDeterministi
   EXPECT_GE(d->search.score, 0.99 * best[SearchMethod::Exhaustive]);
 }
 
+TEST_F(YcbvScene, TheGeneticSearchIsTheSameOnAnyNumberOfThreads) {
+  // The GA scores each generation on copies of the group state, one per thread, each in its own order: a subset's
+  // score must be exact whatever flips reached it, or the threads would change the scores in their last bits.
+  VerifyParams params;
+  params.pixel_stride = 2;
+  auto backend = make_cpu_backend(scene_->lib, RenderParams{}, params.evidence);
+  SceneParams scene;
+  scene.candidates_must_pass = false;  // every hypothesis takes part: one large group
+  auto v = verify_scene(*backend, scene_->lib, scene_->frame, hypotheses(), params, scene, {});
+  ASSERT_TRUE(v.ok()) << v.message();
+  size_t largest = 0;
+  for (const auto& g : v->problem.groups) largest = std::max(largest, g.size());
+  ASSERT_GE(largest, 12u);
+  for (uint64_t seed : {1u, 7u}) {
+    std::vector<SearchResult> runs;
+    for (int threads : {1, 2, 3, 5}) {
+      SearchParams search;
+      search.method = SearchMethod::Genetic;
+      search.ga_seed_greedy = seed == 1;
+      search.seed = seed;
+      search.threads = threads;
+      auto r = search_scene(v->problem, search);
+      ASSERT_TRUE(r.ok()) << r.message();
+      runs.push_back(std::move(r).value());
+    }
+    for (size_t k = 1; k < runs.size(); ++k) {
+      EXPECT_EQ(runs[k].in, runs[0].in) << "run " << k << ", seed " << seed;
+      EXPECT_EQ(runs[k].marginal, runs[0].marginal) << "run " << k << ", seed " << seed;  // bit for bit
+      EXPECT_EQ(runs[k].score, runs[0].score);
+      EXPECT_EQ(runs[k].evaluations, runs[0].evaluations);
+      ASSERT_EQ(runs[k].groups.size(), runs[0].groups.size());
+      for (size_t g = 0; g < runs[0].groups.size(); ++g) EXPECT_EQ(runs[k].groups[g].score, runs[0].groups[g].score);
+    }
+    EXPECT_GT(runs[0].evaluations, 100u);
+  }
+  SearchParams bad;
+  bad.threads = -1;
+  EXPECT_THAT(bad.validate().message(), ::testing::HasSubstr("threads"));
+}
+
 TEST(SceneParamsTest, BadParametersAreNamed) {
   SceneParams p;
   p.box_shrink = 0;
