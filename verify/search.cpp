@@ -86,13 +86,15 @@ class GroupState {
     for (int f : supports_[h])
       if (in_[f]) after += detail::floating_term(pb_, f, in_);
     floating_ += after - before;
+    detail::CellCounts change;  // a local: the compiler keeps it in registers
     for (int c : cells_of_[h]) {
       detail::CellCounts& v = counts_[c];
       const detail::CellCounts nv = detail::cell_counts(pb_, pb_.cells.cells[c], in_);
-      total_ -= v;
-      total_ += nv;
+      change += nv;
+      change -= v;
       v = nv;
     }
+    total_ += change;
   }
 
   /// Gain of flipping h (the state is left unchanged); -inf when the flip makes the subset inconsistent.
