@@ -50,6 +50,9 @@ namespace {
 
 constexpr double kEps = 1e-9;
 constexpr double kNegInf = -std::numeric_limits<double>::infinity();
+/// A GA generation is scored on several threads from this many cell entries recomputed (~1 ms here, 20 times the
+/// cost of starting a thread); below it, on one. Either way the result is the same.
+constexpr double kParallelGenerationEntries = 5e5;
 
 /// Incrementally maintained score of one group's subset: flipping a member recomputes only its cells. The sums
 /// are exact (detail::CellCounts; the floating costs are whole pixels), so value() is a function of the subset
@@ -73,6 +76,14 @@ class GroupState {
   }
 
   const std::vector<int>& colliders_of(int h) const { return pb_.collides[h]; }
+
+  /// Cell entries one flip of a member recomputes, on average over the group.
+  double mean_entries_per_flip() const {
+    double entries = 0;
+    for (int h : members_)
+      for (int c : cells_of_[h]) entries += pb_.cells.cells[c].count;
+    return entries / static_cast<double>(std::max<size_t>(1, members_.size()));
+  }
 
   void flip(int h) {
     const int delta = in_[h] ? -1 : 1;
@@ -248,7 +259,13 @@ Outcome genetic(GroupState& st, const std::vector<int>& members, const SearchPar
   // Fitness of a batch (a generation's new individuals): the values depend on the subsets alone (GroupState), so
   // copies of the state score contiguous parts of the batch on their own threads -- each part in nearest-first
   // order, the next subset the one fewest flips away -- and the search is the same on any number of threads.
-  std::vector<GroupState> workers(std::max<size_t>(1, worker_count(static_cast<size_t>(p.threads))), st);
+  // By default, threads only where a generation's work dwarfs starting them (~50 us each here): a flip
+  // recomputes its member's cells, a child is about half the members away from the last one scored.
+  const double generation_entries = st.mean_entries_per_flip() * 0.5 * n * (p.ga_population - p.ga_elite);
+  const size_t threads = p.threads > 0                                   ? static_cast<size_t>(p.threads)
+                         : generation_entries < kParallelGenerationEntries ? 1
+                                                                           : worker_count();
+  std::vector<GroupState> workers(std::max<size_t>(1, threads), st);
   auto evaluate = [&](std::vector<Ind>& batch, size_t first) {
     const size_t count = batch.size() - first;
     const size_t parts = std::min(workers.size(), count);

@@ -33,8 +33,9 @@ struct SearchParams {
   int ga_stall_generations = 40; ///< stop after this many generations without improvement
   bool ga_seed_greedy = true;    ///< the greedy + local-search result is one of the first individuals
   uint64_t seed = 1;
-  /// Threads that score each GA generation (0: one per core). The result does not depend on it: a subset's
-  /// score is exact whatever order the subsets are scored in.
+  /// Threads that score each GA generation. 0: one per core where a generation recomputes enough cell entries
+  /// to pay for starting them (5e5, ~1 ms here), else one. The result does not depend on it: a subset's score
+  /// is exact whatever order the subsets are scored in.
   int threads = 0;
 
   Status validate() const;
