@@ -15,28 +15,38 @@ inline bool touch(const SceneProblem& pb, int a, int b) {
   return std::binary_search(t.begin(), t.end(), b);
 }
 
-/// Adds cell c's terms (grid pixels) for subset `in`.
-inline void add_cell_terms(const SceneProblem& pb, const Cell& c, const std::vector<uint8_t>& in, SceneTerms& t) {
-  const CellEntry* e = pb.cells.entries.data() + c.first;
+/// Who explains cell c under subset `in`: the nearest covering member (none: nullptr), whether a member is near
+/// it, and how many members other than the winner are depth inliers there without touching it.
+struct CellWinner {
   const CellEntry* winner = nullptr;
   bool near = false;
   uint32_t dup = 0;
+};
+inline CellWinner cell_winner(const SceneProblem& pb, const Cell& c, const std::vector<uint8_t>& in) {
+  const CellEntry* e = pb.cells.entries.data() + c.first;
+  CellWinner w;
   for (uint32_t k = 0; k < c.count; ++k) {
     if (!in[e[k].hyp]) continue;
     if (e[k].state == PixelState::Near) {
-      near = true;
+      w.near = true;
       continue;
     }
-    if (!winner) winner = &e[k];
-    else dup += e[k].state == PixelState::Inlier && !touch(pb, winner->hyp, e[k].hyp);
+    if (!w.winner) w.winner = &e[k];
+    else w.dup += e[k].state == PixelState::Inlier && !touch(pb, w.winner->hyp, e[k].hyp);
   }
-  if (!winner) {
-    if (near) t.clutter += c.pixels;
+  return w;
+}
+
+/// Adds cell c's terms (grid pixels) for subset `in`.
+inline void add_cell_terms(const SceneProblem& pb, const Cell& c, const std::vector<uint8_t>& in, SceneTerms& t) {
+  const CellWinner w = cell_winner(pb, c, in);
+  if (!w.winner) {
+    if (w.near) t.clutter += c.pixels;
     return;
   }
-  t.duplicity += static_cast<double>(dup) * c.pixels;
-  if (winner->state == PixelState::Inlier) t.explained += pb.cells.inlier_value(c, *winner);
-  else if (winner->state == PixelState::Conflict) t.conflict += c.pixels;
+  t.duplicity += static_cast<double>(w.dup) * c.pixels;
+  if (w.winner->state == PixelState::Inlier) t.explained += pb.cells.inlier_value(c, *w.winner);
+  else if (w.winner->state == PixelState::Conflict) t.conflict += c.pixels;
 }
 
 /// A cell's terms for subset `in` as exact integers (grid pixels; explained in 1 / kExplainedUnit of a pixel, the
@@ -57,30 +67,18 @@ constexpr int64_t kExplainedUnit = 128 * 255;  ///< SceneCells::inlier_value = (
 
 /// add_cell_terms in CellCounts.
 inline CellCounts cell_counts(const SceneProblem& pb, const Cell& c, const std::vector<uint8_t>& in) {
-  const CellEntry* e = pb.cells.entries.data() + c.first;
-  const CellEntry* winner = nullptr;
-  bool near = false;
-  int64_t dup = 0;
-  for (uint32_t k = 0; k < c.count; ++k) {
-    if (!in[e[k].hyp]) continue;
-    if (e[k].state == PixelState::Near) {
-      near = true;
-      continue;
-    }
-    if (!winner) winner = &e[k];
-    else dup += e[k].state == PixelState::Inlier && !touch(pb, winner->hyp, e[k].hyp);
-  }
+  const CellWinner w = cell_winner(pb, c, in);
   CellCounts t;
-  if (!winner) {
-    if (near) t.clutter = c.pixels;
+  if (!w.winner) {
+    if (w.near) t.clutter = c.pixels;
     return t;
   }
-  t.duplicity = dup * c.pixels;
-  if (winner->state == PixelState::Inlier)
-    t.explained = pb.cells.photometric[winner->hyp]
-                      ? static_cast<int64_t>(255 * winner->hue_sum + 128 * winner->gray_sum)
+  t.duplicity = static_cast<int64_t>(w.dup) * c.pixels;
+  if (w.winner->state == PixelState::Inlier)
+    t.explained = pb.cells.photometric[w.winner->hyp]
+                      ? static_cast<int64_t>(255 * w.winner->hue_sum + 128 * w.winner->gray_sum)
                       : kExplainedUnit * c.pixels;
-  else if (winner->state == PixelState::Conflict) t.conflict = c.pixels;
+  else if (w.winner->state == PixelState::Conflict) t.conflict = c.pixels;
   return t;
 }
 
