@@ -55,6 +55,9 @@ struct GpuScorer::Impl {
   vk::Pipeline evidence_pipe, sites_pipe;
   vk::BufferAlloc obs_depth, obs_hsv, tiles, sites, counters, site_out;  // host-visible
   std::unique_ptr<gpu::ComposePass> compose;  // created on the first scene request
+  // The pages' composition records on the host, kept between requests: a fresh vector of a frame's records
+  // (3.65 M words in YCB-V frame 2's last round) costs a page fault per 4 KiB again on every request.
+  std::vector<uint32_t> records;
 
   explicit Impl(const vk::Context& c) : ctx(c) {}
 
@@ -245,7 +248,9 @@ Result<std::vector<HypothesisEvidence>> GpuScorer::run(const ObservedFrame& obse
   }
   std::vector<uint8_t> photometric(hyps.size());
   for (size_t i = 0; i < hyps.size(); ++i) photometric[i] = out[i].photometric;
-  std::vector<uint32_t> records, near_single(compose ? hyps.size() : 0, 0);
+  std::vector<uint32_t>& records = im.records;
+  records.clear();
+  std::vector<uint32_t> near_single(compose ? hyps.size() : 0, 0);
   for (auto& scene_page : pages) {
     std::vector<gpu::Placement>& page = scene_page.tiles;
     auto gms = st.prepare_page(cam, hyps, page, false);
