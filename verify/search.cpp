@@ -36,7 +36,8 @@ Status SearchParams::validate() const {
   if (fallback == SearchMethod::Exhaustive || fallback == SearchMethod::None)
     return bad("fallback must be greedy or ga");
   if (max_evaluations < 1) return bad("max_evaluations must be >= 1");
-  if (threads < 0) return bad("threads must be >= 0 (got " + std::to_string(threads) + ")");
+  if (threads < 0 || threads > 256)  // each thread holds a copy of a group's state
+    return bad("threads must be in [0, 256] (got " + std::to_string(threads) + ")");
   if (!(max_exhaustive_work > 0)) return bad("max_exhaustive_work must be > 0");
   if (ga_population < 4 || ga_population > 4096) return bad("ga_population must be in [4, 4096]");
   if (!(ga_crossover >= 0 && ga_crossover <= 1)) return bad("ga_crossover must be in [0, 1]");

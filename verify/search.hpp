@@ -35,7 +35,7 @@ struct SearchParams {
   uint64_t seed = 1;
   /// Threads that score each GA generation. 0: one per core where a generation recomputes enough cell entries
   /// to pay for starting them (5e5, ~1 ms here), else one. The result does not depend on it: a subset's score
-  /// is exact whatever order the subsets are scored in.
+  /// is exact whatever order the subsets are scored in. At most 256.
   int threads = 0;
 
   Status validate() const;

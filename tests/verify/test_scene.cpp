@@ -513,8 +513,10 @@ TEST_F(YcbvScene, TheGeneticSearchIsTheSameOnAnyNumberOfThreads) {
     EXPECT_GT(runs[0].evaluations, 100u);
   }
   SearchParams bad;
-  bad.threads = -1;
-  EXPECT_THAT(bad.validate().message(), ::testing::HasSubstr("threads"));
+  for (int threads : {-1, 257}) {
+    bad.threads = threads;
+    EXPECT_THAT(bad.validate().message(), ::testing::HasSubstr("threads must be in [0, 256]")) << threads;
+  }
 }
 
 TEST(SceneParamsTest, BadParametersAreNamed) {
