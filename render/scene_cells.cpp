@@ -353,7 +353,6 @@ SceneCells keep_entries(const SceneCells& in, const std::vector<uint8_t>& keep) 
   return out;
 }
 
-
 Result<SceneCells> build_cells_from_records(int stride, const std::vector<HypothesisEvidence>& evidence,
                                             const std::vector<uint32_t>& near_single_px, const uint32_t* rec,
                                             size_t words, const std::vector<uint8_t>* keep) {

@@ -91,15 +91,6 @@ inline double counts_value(const SceneProblem& pb, const CellCounts& t) {
                           p.duplicity_weight * static_cast<double>(t.duplicity));
 }
 
-/// The cell's contribution to the bracket of the objective, in frame pixels.
-inline double cell_value(const SceneProblem& pb, const Cell& c, const std::vector<uint8_t>& in) {
-  SceneTerms t;
-  add_cell_terms(pb, c, in, t);
-  const SceneParams& p = pb.params;
-  return pb.pixel_area * (t.explained - p.conflict_weight * t.conflict - p.clutter_weight * t.clutter -
-                          p.duplicity_weight * t.duplicity);
-}
-
 /// F(X) term of member h: its cost when it floats and no member of X may support it.
 inline double floating_term(const SceneProblem& pb, int h, const std::vector<uint8_t>& in) {
   if (!pb.floating[h]) return 0;
