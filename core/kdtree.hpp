@@ -28,6 +28,17 @@ class KdTree {
     index_->findNeighbors(rs, q.data(), nanoflann::SearchParams());
     return rs.size() == 1;
   }
+  /// The same, among the points closer than sqrt(max_dist2): false when there is none. Where the nearest point
+  /// is that close this is the very point nearest() gives (the search visits the branches in the same order and
+  /// skips only branches beyond the bound), found faster: far branches are never opened.
+  bool nearest_within(const Eigen::Vector3f& q, float max_dist2, size_t& index, float& dist2) const {
+    if (!index_) return false;
+    nanoflann::KNNResultSet<float, size_t> rs(1);
+    rs.init(&index, &dist2);
+    dist2 = max_dist2;  // the result set's worst distance: only closer points are added
+    index_->findNeighbors(rs, q.data(), nanoflann::SearchParams());
+    return rs.size() == 1;
+  }
   /// Up to k nearest points.
   size_t knn(const Eigen::Vector3f& q, size_t k, std::vector<size_t>& idx, std::vector<float>& d2) const {
     idx.resize(k), d2.resize(k);

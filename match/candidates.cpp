@@ -259,17 +259,40 @@ std::vector<Candidate> symmetric_twins(const Candidate& c, const CandidateModel&
   return out;
 }
 
-Result<Candidate> refine_candidate(const std::vector<Eigen::Vector3f>& segment_points, const CandidateModel& m,
-                                   const Pose& T_cam_model, const CandidateParams& p) {
+struct RefineSegment::Impl {
+  std::vector<Eigen::Vector3f> sample;
+  KdTree tree;
+  explicit Impl(std::vector<Eigen::Vector3f> s) : sample(std::move(s)), tree(sample) {}
+};
+
+Result<RefineSegment> RefineSegment::create(const std::vector<Eigen::Vector3f>& segment_points,
+                                            const CandidateParams& p) {
   if (Status s = p.validate(); !s) return s.error();
   if (Status s = check_segment(segment_points); !s) return s.error();
-  const auto seg = subsample(segment_points, p.segment_voxel_m);
-  auto r = icp_point_to_plane(seg, m.target, T_cam_model.inverse(), icp_params(p, true), Eigen::Vector3d::Zero());
+  RefineSegment out;
+  out.impl_ = std::make_shared<const Impl>(subsample(segment_points, p.segment_voxel_m));
+  return out;
+}
+const std::vector<Eigen::Vector3f>& RefineSegment::sample() const { return impl_->sample; }
+const KdTree& RefineSegment::tree() const { return impl_->tree; }
+
+Result<Candidate> refine_candidate(const RefineSegment& segment, const CandidateModel& m, const Pose& T_cam_model,
+                                   const CandidateParams& p) {
+  if (Status s = p.validate(); !s) return s.error();
+  auto r = icp_point_to_plane(segment.sample(), m.target, T_cam_model.inverse(), icp_params(p, true),
+                              Eigen::Vector3d::Zero());
   if (!r) return r.error();
   Candidate c = to_candidate(m, *r, r->iterations, -1);
   c.model_coverage =
-      coverage(m, KdTree(seg), c.T_cam_model, p.fine_max_correspondence_m, p.coverage_occlusion_cells);
+      coverage(m, segment.tree(), c.T_cam_model, p.fine_max_correspondence_m, p.coverage_occlusion_cells);
   return c;
+}
+
+Result<Candidate> refine_candidate(const std::vector<Eigen::Vector3f>& segment_points, const CandidateModel& m,
+                                   const Pose& T_cam_model, const CandidateParams& p) {
+  auto segment = RefineSegment::create(segment_points, p);
+  if (!segment) return segment.error();
+  return refine_candidate(*segment, m, T_cam_model, p);
 }
 
 Result<std::vector<Candidate>> icp_candidates(const std::vector<Eigen::Vector3f>& segment_points,

@@ -2,6 +2,7 @@
 // Object hypotheses for one segment and one model by multi-start ICP: the model's resting orientations on the
 // support plane x N rotations about its normal, each start run a few iterations, the best K refined.
 #include <Eigen/Core>
+#include <memory>
 #include <optional>
 #include <vector>
 
@@ -10,6 +11,10 @@
 #include "match/icp.hpp"
 #include "match/plane.hpp"
 #include "match/resting.hpp"
+
+namespace hvs {
+class KdTree;
+}
 
 namespace hvs::match {
 
@@ -103,8 +108,25 @@ Result<std::vector<Candidate>> icp_candidates(const std::vector<Eigen::Vector3f>
 /// The candidate's twins under the model's shape symmetries (T_cam_model * S for each S), same scores.
 std::vector<Candidate> symmetric_twins(const Candidate& c, const CandidateModel& model);
 
+/// A segment made ready for refine_candidate once, for many poses: its sample at params.segment_voxel_m and
+/// that sample's kD-tree (the coverage's). Errors: bad params, fewer than 10 points, a NaN point.
+class RefineSegment {
+ public:
+  static Result<RefineSegment> create(const std::vector<Eigen::Vector3f>& segment_points,
+                                      const CandidateParams& params = {});
+  const std::vector<Eigen::Vector3f>& sample() const;
+  const KdTree& tree() const;
+
+ private:
+  struct Impl;
+  std::shared_ptr<const Impl> impl_;  // the tree refers to the sample: both live here, immutable
+};
+
 /// Refines a given pose with the fine ICP settings of `params` and scores it like icp_candidates does.
 Result<Candidate> refine_candidate(const std::vector<Eigen::Vector3f>& segment_points, const CandidateModel& model,
                                    const Pose& T_cam_model, const CandidateParams& params = {});
+/// The same on a prepared segment (made with the same params): the very same candidate.
+Result<Candidate> refine_candidate(const RefineSegment& segment, const CandidateModel& model, const Pose& T_cam_model,
+                                   const CandidateParams& params = {});
 
 }  // namespace hvs::match

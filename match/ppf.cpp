@@ -230,10 +230,12 @@ Result<std::vector<Candidate>> ppf_candidates(const std::vector<Eigen::Vector3f>
   if (clusters.size() > static_cast<size_t>(p.max_candidates)) clusters.resize(p.max_candidates);
 
   std::vector<Candidate> out(clusters.size());
+  auto prepared = RefineSegment::create(segment_points, icp_params);  // subsampled and searched once for all
+  if (!prepared) return prepared.error();
   const Status refined_all = parallel_for_status(
       clusters.size(),
       [&](size_t k) -> Status {
-        auto refined = refine_candidate(segment_points, model, clusters[k].pose.orthonormalized(), icp_params);
+        auto refined = refine_candidate(*prepared, model, clusters[k].pose.orthonormalized(), icp_params);
         if (!refined) return refined.error();
         out[k] = *refined;
         out[k].generator = Generator::PointPairFeatures;

@@ -4,12 +4,13 @@
 // A query is then one array read: the answer is the exact nearest point for queries at cell centres and within
 // half a cell diagonal of it elsewhere -- plenty for ICP pairing, whose residuals use the point's tangent plane.
 // Queries outside the grid (farther than `margin` from the bounding box, so from every point) find nothing.
-// Filled on demand, a cell is searched with the kD-tree the first time a query lands in it (the answer is the
-// same as the eager tree fill's): for a table that few queries visit, such as a segment's, which the polish
-// queries only near the model. Eagerly, the table is filled whichever way costs less: a kD-tree search per
-// cell, or by splatting every point into the cells within margin + half a cell diagonal of it (a cell no point
-// reaches that way holds none; such cells are farther than the margin from every point, beyond any pairing
-// distance used with the table).
+// A cell whose centre is farther than reach = margin + half a cell diagonal from every point holds none either,
+// however it is filled: every query in it is farther than the margin from every point, beyond any pairing
+// distance used with the table. Eagerly, the table is filled whichever way costs less: a kD-tree search per
+// cell bounded by the reach, or by splatting every point into the cells within the reach of it. Filled on
+// demand, a cell is searched (bounded the same way) the first time a query lands in it: for a table that few
+// queries visit, such as a segment's, which the polish queries only near the model. All three fills give the
+// same table (up to the choice among points exactly as near).
 #include <Eigen/Core>
 #include <algorithm>
 #include <atomic>
@@ -43,6 +44,8 @@ class NearestGrid {
     for (int a = 0; a < 3; ++a) bricks_[a] = (dims_[a] + kBrick - 1) / kBrick;
     n_cells_ = static_cast<size_t>(dims_[0]) * dims_[1] * dims_[2];
     const size_t n_slots = static_cast<size_t>(bricks_[0]) * bricks_[1] * bricks_[2] * kBrick * kBrick * kBrick;
+    const double reach = margin + cell * std::sqrt(3.0) / 2;
+    reach2_ = static_cast<float>(reach * reach);
     if (on_demand) {
       tree_ = &tree;
       lazy_ = std::make_unique<std::atomic<int32_t>[]>(n_slots);  // value-initialised: 0, not searched yet
@@ -55,14 +58,13 @@ class NearestGrid {
       if (narrow_) index16_[k] = static_cast<uint16_t>(i);
       else index32_[k] = static_cast<int32_t>(i);
     };
-    const double reach = margin + cell * std::sqrt(3.0) / 2;
     const int r = static_cast<int>(std::ceil(reach / cell));
     const double splat_cost = static_cast<double>(points.size()) * std::pow(2.0 * r + 1, 3) * 3e-9;
     const double tree_cost = static_cast<double>(n_cells_) * 3e-7;
     // Both fills run on the cores in slabs of z: a cell is written by its slab's thread only, and sees the
     // points in the same order, so the table is the same whatever the threads.
     if (splat_cost < tree_cost) {
-      std::vector<float> best(n_slots, static_cast<float>(reach * reach));
+      std::vector<float> best(n_slots, reach2_);
       for_slabs([&](int z0, int z1) {
         for (size_t i = 0; i < points.size(); ++i) {
           const Eigen::Vector3f f = (points[i] - origin_) / cell_;
@@ -84,8 +86,7 @@ class NearestGrid {
           for (int x = 0; x < dims_[0]; ++x) {
             size_t j = 0;
             float d2 = 0;
-            tree.nearest(centre(x, y, z), j, d2);
-            set(slot(x, y, z), j);
+            if (tree.nearest_within(centre(x, y, z), reach2_, j, d2)) set(slot(x, y, z), j);
           }
     });
   }
@@ -93,7 +94,7 @@ class NearestGrid {
   double cell() const { return cell_; }
   size_t cells() const { return n_cells_; }
 
-  /// The table's nearest point to q, or -1 outside the grid (or, splatted, beyond the margin of every point).
+  /// The table's nearest point to q, or -1 outside the grid or beyond the reach of every point.
   int32_t lookup(const Eigen::Vector3f& q) const {
     const Eigen::Vector3f f = (q - origin_) / cell_;
     // Below the origin is outside; above it truncation is floor (and costs no libm call). NaN fails both.
@@ -105,16 +106,16 @@ class NearestGrid {
     const size_t k = slot(x, y, z);
     if (narrow_) return index16_[k] == kNone16 ? -1 : static_cast<int32_t>(index16_[k]);
     if (!lazy_) return index32_[k];
-    // On demand: 0 = not searched yet, else index + 1. Two threads searching one cell store the same value.
+    // On demand: 0 = not searched yet, -1 = none within the reach, else index + 1. Two threads searching one
+    // cell store the same value.
     int32_t v = lazy_[k].load(std::memory_order_relaxed);
     if (v == 0) {
       size_t j = 0;
       float d2 = 0;
-      if (!tree_->nearest(centre(x, y, z), j, d2)) return -1;
-      v = static_cast<int32_t>(j) + 1;
+      v = tree_->nearest_within(centre(x, y, z), reach2_, j, d2) ? static_cast<int32_t>(j) + 1 : -1;
       lazy_[k].store(v, std::memory_order_relaxed);
     }
-    return v - 1;
+    return v < 0 ? -1 : v - 1;
   }
 
  private:
@@ -141,6 +142,7 @@ class NearestGrid {
 
   Eigen::Vector3f origin_ = Eigen::Vector3f::Zero();
   float cell_ = 1;
+  float reach2_ = 0;  // squared reach [m^2]: a cell centre farther than this from every point holds none
   int dims_[3] = {0, 0, 0};
   int bricks_[3] = {0, 0, 0};
   size_t n_cells_ = 0;

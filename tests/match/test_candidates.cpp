@@ -146,6 +146,23 @@ TEST(Candidates, CoverageLeavesOutModelPointsHiddenBehindNearerOnes) {
   EXPECT_GT(with->model_coverage, 0.95);
   EXPECT_NEAR(without->model_coverage, 0.5, 0.05);
   EXPECT_NEAR(with->fitness, 1.0, 1e-9);
+  // A segment prepared once (as the PPF refinements share it) gives the very same candidate, from a start off
+  // the truth too.
+  const Pose off{T.R, T.t + Eigen::Vector3d(0.003, -0.002, 0.004)};
+  auto prepared = RefineSegment::create(seg, p);
+  ASSERT_TRUE(prepared.ok()) << prepared.message();
+  for (const Pose& start : {T, off}) {
+    auto direct = refine_candidate(seg, *model, start, p);
+    auto shared = refine_candidate(*prepared, *model, start, p);
+    ASSERT_TRUE(direct.ok() && shared.ok());
+    EXPECT_EQ(direct->T_cam_model.t, shared->T_cam_model.t);
+    EXPECT_EQ(direct->T_cam_model.R, shared->T_cam_model.R);
+    EXPECT_EQ(direct->fitness, shared->fitness);
+    EXPECT_EQ(direct->inlier_rmse, shared->inlier_rmse);
+    EXPECT_EQ(direct->model_coverage, shared->model_coverage);
+    EXPECT_EQ(direct->iterations, shared->iterations);
+  }
+  EXPECT_NE(RefineSegment::create({{0, 0, 1}}, p).message().find("the segment has 1 points"), std::string::npos);
   p.coverage_occlusion_cells = -1;
   EXPECT_NE(p.validate().message().find("coverage_occlusion_cells"), std::string::npos);
 }

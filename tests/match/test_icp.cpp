@@ -12,6 +12,7 @@
 #include <random>
 #include <thread>
 
+#include "core/kdtree.hpp"
 #include "core/model_io.hpp"
 #include "match/icp.hpp"
 
@@ -138,7 +139,8 @@ TEST(Icp, LookupTableFilledOnDemandAnswersLikeTheEagerOne) {
   const auto& pts = full->positions;
   std::mt19937 rng(11);
   std::uniform_int_distribution<size_t> pick(0, pts.size() - 1);
-  std::uniform_real_distribution<float> u(-0.008f, 0.008f);
+  const float h = static_cast<float>(0.95 * 0.01 / std::sqrt(3.0));  // queries within the margin of a point
+  std::uniform_real_distribution<float> u(-h, h);
   std::vector<Eigen::Vector3f> queries;
   for (int n = 0; n < 20000; ++n) queries.push_back(pts[pick(rng)] + Eigen::Vector3f(u(rng), u(rng), u(rng)));
   queries.push_back(Eigen::Vector3f(1, 1, 1));  // outside: nothing from either
@@ -173,6 +175,83 @@ TEST(Icp, LookupTableFilledOnDemandAnswersLikeTheEagerOne) {
   auto small_lazy = small->with_lookup(0.002, 0.05, IcpTarget::Fill::OnDemand);
   ASSERT_TRUE(small_lazy.ok());
   expect_recovers_random_transforms(bun0.positions, *small_lazy, 44, false);
+}
+
+TEST(Icp, BoundedNearestIsTheNearestWithinTheBound) {
+  // Random points plus points on a 1 cm lattice (equal distances from lattice-aligned queries): against a brute
+  // force over the points, nearest_within gives nearest()'s very point when that is closer than the bound, and
+  // nothing otherwise.
+  std::mt19937 rng(3);
+  std::uniform_real_distribution<float> u(-0.05f, 0.05f);
+  std::vector<Eigen::Vector3f> pts;
+  for (int n = 0; n < 3000; ++n) pts.emplace_back(u(rng), u(rng), u(rng));
+  for (int x = -3; x <= 3; ++x)
+    for (int y = -3; y <= 3; ++y) pts.emplace_back(0.01f * x, 0.01f * y, 0.08f);
+  const KdTree tree(pts);
+  std::uniform_real_distribution<float> wide(-0.1f, 0.12f);
+  int found = 0, missed = 0;
+  for (int n = 0; n < 4000; ++n) {
+    const Eigen::Vector3f q = n % 4 ? Eigen::Vector3f(wide(rng), wide(rng), wide(rng))
+                                    : Eigen::Vector3f(0.005f * (n % 13 - 6), 0.005f * (n % 7 - 3), 0.08f + 0.001f * (n % 5));
+    const float bound2 = n % 3 == 0 ? 1e-4f : 4e-4f;
+    size_t i_all, i_within;
+    float d2_all, d2_within;
+    ASSERT_TRUE(tree.nearest(q, i_all, d2_all));
+    float best = 1e30f;
+    for (const auto& p : pts) best = std::min(best, (p - q).squaredNorm());
+    ASSERT_NEAR(d2_all, best, 1e-6f * best);  // the tree sums the squares in its own order
+    const bool within = tree.nearest_within(q, bound2, i_within, d2_within);
+    if (std::abs(best - bound2) < 1e-6f * bound2) continue;  // at the bound, rounding decides
+    ASSERT_EQ(within, best < bound2) << "query " << n;
+    if (within) {
+      EXPECT_EQ(i_within, i_all) << "query " << n;
+      EXPECT_EQ(d2_within, d2_all);
+    }
+    (within ? found : missed)++;
+  }
+  EXPECT_GT(found, 500);  // both outcomes occur
+  EXPECT_GT(missed, 500);
+}
+
+TEST(Icp, LookupTableCellsBeyondTheReachHoldNoneWhicheverTheFill) {
+  // bun0's 397 points are splatted into the eager table; the on-demand table searches each cell with the
+  // kD-tree bounded by the same reach (margin + half a cell diagonal). Over queries anywhere in the grid (most
+  // of them far from every point) both give the same answer, a point or none; a query farther than the reach
+  // plus half a cell diagonal from every point finds none, one within the margin of a point finds one.
+  const Model bun0 = load("bun0.pcd");
+  auto exact = IcpTarget::create(bun0.positions, bun0.normals);
+  ASSERT_TRUE(exact.ok()) << exact.message();
+  const double cell = 0.004, margin = 0.01;
+  auto eager = exact->with_lookup(cell, margin);
+  auto lazy = exact->with_lookup(cell, margin, IcpTarget::Fill::OnDemand);
+  ASSERT_TRUE(eager.ok() && lazy.ok());
+  Eigen::Vector3f lo = bun0.positions.front(), hi = lo;
+  for (const auto& p : bun0.positions) lo = lo.cwiseMin(p), hi = hi.cwiseMax(p);
+  std::mt19937 rng(9);
+  const float m = static_cast<float>(margin);
+  std::uniform_real_distribution<float> ux(lo.x() - m, hi.x() + m), uy(lo.y() - m, hi.y() + m), uz(lo.z() - m, hi.z() + m);
+  const double half_diagonal = cell * std::sqrt(3.0) / 2;
+  int differ = 0, none = 0, some = 0;
+  for (int n = 0; n < 20000; ++n) {
+    const Eigen::Vector3f q(ux(rng), uy(rng), uz(rng));
+    size_t i_eager, i_lazy, i_exact;
+    float d2;
+    const long a = eager->nearest(q, i_eager, d2) ? static_cast<long>(i_eager) : -1;
+    const long b = lazy->nearest(q, i_lazy, d2) ? static_cast<long>(i_lazy) : -1;
+    differ += a != b;
+    ASSERT_TRUE(exact->nearest(q, i_exact, d2));
+    const double d = std::sqrt(d2);
+    if (d > margin + 2 * half_diagonal + 1e-6) {
+      EXPECT_EQ(b, -1) << "query " << n << " at " << d << " m";
+    }
+    if (d < margin - 2 * half_diagonal) {
+      EXPECT_GE(b, 0) << "query " << n << " at " << d << " m";
+    }
+    (b < 0 ? none : some)++;
+  }
+  EXPECT_EQ(differ, 0);
+  EXPECT_GT(none, 1000);
+  EXPECT_GT(some, 1000);
 }
 
 TEST(Icp, StallRuleStopsAnUpdateCycleThatNoLongerImprovesTheFit) {
