@@ -6,6 +6,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdint>
 #include <utility>
 
 #include "match/segment.hpp"
@@ -83,40 +84,54 @@ Candidate polish_candidate(const IcpTarget& segment, const CandidateModel& model
   };
   // A cheaper first test over all model points, in the model frame: with the camera at c = R^T (-t), a point
   // whose normal does not point towards the camera (n . (p - c) >= 0, up to rounding far below the strict
-  // margin `facing` asks for) cannot face it.
+  // margin `facing` asks for) cannot face it. (n . (p - c) is the very product `facing` compares, in the
+  // model frame, so "may face and faces" is "faces".)
   auto may_face = [&](const Eigen::Vector3d& c, size_t i) {
     return mn[i].cast<double>().dot(mp[i].cast<double>() - c) < 1e-9;
   };
-  std::vector<Eigen::Vector3d> from, to;  // model point (camera frame) -> segment point
-  from.reserve(seg.size() + mp.size()), to.reserve(seg.size() + mp.size());
-  // The pairs at pose T (when `collect`) and the truncated symmetric chamfer cost: the mean of min(d^2,
+  struct Pairs {
+    std::vector<Eigen::Vector3d> from, to;  // model point (camera frame) -> segment point
+  };
+  // The pairs at the current pose, at the best update tried so far, and at the one being tried: every pass
+  // collects its pairs, so the pose an iteration moves to needs no second pass. The buffers stay with the
+  // thread between polishes (a polish is short: fresh ones would cost it a page fault per 4 KiB they grow).
+  thread_local Pairs current, best_pairs, trial_pairs;
+  // The pairs at pose T (into `out`) and the truncated symmetric chamfer cost: the mean of min(d^2,
   // max_pair^2) over the segment points and over the facing model points. An overhang of the model beyond
   // the segment's outline costs in proportion to its size, so the cost sees the slide that the pairs only
   // nudge.
-  auto pass = [&](const Pose& T, bool collect) {
-    if (collect) from.clear(), to.clear();
+  // Per pass: the model points facing the camera at T (in order) and every model point at T (camera frame).
+  thread_local std::vector<uint32_t> faces;
+  thread_local std::vector<char> faces_flag;
+  thread_local std::vector<Eigen::Vector3d> at_T;
+  auto pass = [&](const Pose& T, Pairs& out) {
+    std::vector<Eigen::Vector3d>& from = out.from;
+    std::vector<Eigen::Vector3d>& to = out.to;
+    from.clear(), to.clear();
     const Pose T_model_cam = T.inverse();
-    Eigen::Vector3d x;
+    // The facing model points first, as both directions ask (the segment's pairs only with facing ones).
+    const Eigen::Vector3d eye = T_model_cam.t;  // the camera in the model frame
+    faces.clear(), faces_flag.assign(mp.size(), 0), at_T.resize(mp.size());
+    for (size_t i = 0; i < mp.size(); ++i)
+      if (may_face(eye, i) && facing(T, i, at_T[i])) faces.push_back(static_cast<uint32_t>(i)), faces_flag[i] = 1;
     size_t j;
     float d2;
     double cost_seg = 0, cost_model = 0;
-    size_t n_model = 0;
     // Segment -> nearest model point (searched in the model frame; paired when that point faces the camera).
     for (const auto& s : seg) {
       const Eigen::Vector3f q = (T_model_cam * s.cast<double>()).cast<float>();
       const bool near = model_tree.nearest(q, j, d2) && d2 <= max_d2;
       cost_seg += near ? d2 : max_d2;
-      if (collect && near && facing(T, j, x)) from.push_back(x), to.push_back(s.cast<double>());
+      if (near && faces_flag[j]) from.push_back(at_T[j]), to.push_back(s.cast<double>());
     }
     // Facing model point -> nearest segment point.
-    const Eigen::Vector3d eye = T_model_cam.t;  // the camera in the model frame
-    for (size_t i = 0; i < mp.size(); ++i) {
-      if (!may_face(eye, i) || !facing(T, i, x)) continue;
-      ++n_model;
+    for (uint32_t i : faces) {
+      const Eigen::Vector3d& x = at_T[i];
       const bool near = seg_tree.nearest(x.cast<float>(), j, d2) && d2 <= max_d2;
       cost_model += near ? d2 : max_d2;
-      if (collect && near) from.push_back(x), to.push_back(seg[j].cast<double>());
+      if (near) from.push_back(x), to.push_back(seg[j].cast<double>());
     }
+    const size_t n_model = faces.size();
     return cost_seg / static_cast<double>(seg.size()) + (n_model ? cost_model / static_cast<double>(n_model) : max_d2);
   };
   // Besl and McKay's acceleration: each update (Umeyama on the pairs, as a turn about the pairs' centroid and a
@@ -128,27 +143,30 @@ Candidate polish_candidate(const IcpTarget& segment, const CandidateModel& model
     return Pose{R, c + k * shift - R * c};
   };
   Pose T = candidate.T_cam_model;
-  double cost = pass(T, true);
+  double cost = pass(T, current);
   for (int it = 0; it < params.max_iterations; ++it) {
-    if (from.size() < 10) return candidate;
-    const Eigen::Map<const Eigen::Matrix3Xd> A(from.front().data(), 3, static_cast<Eigen::Index>(from.size()));
-    const Eigen::Map<const Eigen::Matrix3Xd> B(to.front().data(), 3, static_cast<Eigen::Index>(to.size()));
+    const size_t n_pairs = current.from.size();
+    if (n_pairs < 10) return candidate;
+    const Eigen::Map<const Eigen::Matrix3Xd> A(current.from.front().data(), 3, static_cast<Eigen::Index>(n_pairs));
+    const Eigen::Map<const Eigen::Matrix3Xd> B(current.to.front().data(), 3, static_cast<Eigen::Index>(n_pairs));
     const Eigen::Matrix4d D = Eigen::umeyama(A, B, false);
     const Pose delta{D.topLeftCorner<3, 3>(), D.topRightCorner<3, 1>()};
     const Eigen::Vector3d c = A.rowwise().mean();
     Pose best = (delta * T).orthonormalized();
-    double best_cost = pass(best, false);
+    double best_cost = pass(best, best_pairs);
     for (double k = 2; k <= 32; k *= 2) {
       const Pose trial = (scaled(delta, c, k) * T).orthonormalized();
-      const double trial_cost = pass(trial, false);
+      const double trial_cost = pass(trial, trial_pairs);
       if (trial_cost >= best_cost) break;
       best = trial, best_cost = trial_cost;
+      std::swap(best_pairs, trial_pairs);
     }
     const Pose step = best * T.inverse();
     const double moved = (best.t - T.t).norm(), turned = Eigen::AngleAxisd(step.R).angle();
     if (best_cost > cost) break;  // the update does not help any more
     T = best;
-    cost = pass(T, true);
+    cost = best_cost;
+    std::swap(current, best_pairs);  // the pairs at T, as a pass at T would collect them
     if (moved < params.translation_epsilon_m && turned < params.rotation_epsilon_rad) break;
   }
   T = align_extent(seg, mp, mn, T, params);
