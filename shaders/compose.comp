@@ -60,6 +60,41 @@ bool on_plane(vec3 p) {
   return pc.exclude_plane != 0 && abs(q) < pc.plane_tol;
 }
 
+// The record entry of an uncovered pixel near the hypothesis at records[w..w+2].
+void write_near(uint w, uint hyp) {
+  records[w] = hyp | (4u << 24);
+  records[w + 1u] = 0u;
+  records[w + 2u] = 0u;
+}
+
+// The record entry of a covered pixel at records[w..w+2]: hypothesis | state << 24 | kind << 28, the colour
+// value, the rendered depth's bits (render/scene_cells.hpp). `o` is the observed packed colour.
+void write_covered(uint w, uint hyp, bool photometric, uvec3 r, float dh, float dobs, uint o) {
+  const uint oh = o & 255u, os = (o >> 8) & 255u, oi = (o >> 16) & 255u;
+  uint state = 0u, kind = 0u, value = 0u;  // NoDepth
+  if (dobs != 0.0) {
+    const float diff = dobs - dh;
+    if (abs(diff) < depth_tolerance(dh)) {
+      state = 1u;
+      if (photometric) {
+        if (os >= pc.min_sat8 && r.g >= pc.min_sat8) {
+          const int d = abs(int(oh) - int(r.r));
+          kind = 1u;
+          value = uint(128 - min(d, 256 - d));
+        } else {
+          kind = 2u;
+          value = uint(255 - abs(int(oi) - int(r.b)));
+        }
+      }
+    } else {
+      state = diff < 0.0 ? 2u : 3u;
+    }
+  }
+  records[w] = hyp | (state << 24) | (kind << 28);
+  records[w + 1u] = value;
+  records[w + 2u] = floatBitsToUint(dh);
+}
+
 void main() {
   const ivec2 p = ivec2(gl_GlobalInvocationID.xy);
   if (p.x >= pc.frame_w || p.y >= pc.frame_h) return;
@@ -72,22 +107,33 @@ void main() {
   precise float py = (float(p.y) - pc.cy) * pc.inv_fy;
   precise vec3 P = vec3(px * dobs, py * dobs, dobs);
 
-  uint n = 0u, last = 0u;
-  bool last_near = false;
+  // One pass over the bin's tiles finds the entries; the first kLocal are kept (tile, colour, near) so that
+  // writing them needs no second look at the atlas. A pixel with more (rare) walks the tiles again.
+  const uint kLocal = 16u;
+  uint e_tile[kLocal];
+  uint e_rgb[kLocal];  // covered: r | g << 8 | b << 16; near: kNearEntry
+  const uint kNearEntry = 0xffffffffu;
+  uint n = 0u;
   for (uint k = b0; k < b1; ++k) {
     const uint t = bins[k];
     const ivec2 l = p - tiles[t].atlas_roi.zw;
     if (l.x < 0 || l.y < 0 || l.x >= tiles[t].size.x || l.y >= tiles[t].size.y) continue;
     const ivec2 ap = tiles[t].atlas_roi.xy + l;
-    if (load_hsv8(ap).a != 0u) {
-      ++n, last = t, last_near = false;
+    const uvec4 r = load_hsv8(ap);
+    uint rgb;
+    if (r.a != 0u) {
+      rgb = r.r | (r.g << 8) | (r.b << 16);
     } else if (dobs > 0.0 && near_box(tiles[t], P) && !on_plane(P)) {
-      ++n, last = t, last_near = true;
+      rgb = kNearEntry;
+    } else {
+      continue;
     }
+    if (n < kLocal) e_tile[n] = t, e_rgb[n] = rgb;
+    ++n;
   }
   if (n == 0u) return;
   if (n < pc.min_entries) {  // n == 1 with min_entries 2
-    if (last_near) atomicAdd(near_single[last], 1u);
+    if (e_rgb[0] == kNearEntry) atomicAdd(near_single[e_tile[0]], 1u);
     return;
   }
   const uint need = 2u + 3u * n;
@@ -97,7 +143,22 @@ void main() {
   records[off + 1u] = n;
   uint w = off + 2u;
   const uint o = obs_hsv[fi];
-  const uint oh = o & 255u, os = (o >> 8) & 255u, oi = (o >> 16) & 255u;
+  if (n <= kLocal) {
+    for (uint e = 0u; e < n; ++e) {
+      const uint t = e_tile[e];
+      const uint hyp = uint(tiles[t].size.w);
+      if (e_rgb[e] == kNearEntry) {
+        write_near(w, hyp);
+        w += 3u;
+        continue;
+      }
+      const uvec3 r = uvec3(e_rgb[e] & 255u, (e_rgb[e] >> 8) & 255u, (e_rgb[e] >> 16) & 255u);
+      const float dh = imageLoad(atlas_depth, tiles[t].atlas_roi.xy + (p - tiles[t].atlas_roi.zw)).r;
+      write_covered(w, hyp, tiles[t].size.z != 0, r, dh, dobs, o);
+      w += 3u;
+    }
+    return;
+  }
   for (uint k = b0; k < b1; ++k) {
     const uint t = bins[k];
     const Tile T = tiles[t];
@@ -108,36 +169,12 @@ void main() {
     const uint hyp = uint(T.size.w);
     if (r.a == 0u) {
       if (dobs > 0.0 && near_box(T, P) && !on_plane(P)) {
-        records[w] = hyp | (4u << 24);
-        records[w + 1u] = 0u;
-        records[w + 2u] = 0u;
+        write_near(w, hyp);
         w += 3u;
       }
       continue;
     }
-    const float dh = imageLoad(atlas_depth, ap).r;
-    uint state = 0u, kind = 0u, value = 0u;  // NoDepth
-    if (dobs != 0.0) {
-      const float diff = dobs - dh;
-      if (abs(diff) < depth_tolerance(dh)) {
-        state = 1u;
-        if (T.size.z != 0) {
-          if (os >= pc.min_sat8 && r.g >= pc.min_sat8) {
-            const int d = abs(int(oh) - int(r.r));
-            kind = 1u;
-            value = uint(128 - min(d, 256 - d));
-          } else {
-            kind = 2u;
-            value = uint(255 - abs(int(oi) - int(r.b)));
-          }
-        }
-      } else {
-        state = diff < 0.0 ? 2u : 3u;
-      }
-    }
-    records[w] = hyp | (state << 24) | (kind << 28);
-    records[w + 1u] = value;
-    records[w + 2u] = floatBitsToUint(dh);
+    write_covered(w, hyp, T.size.z != 0, r.rgb, imageLoad(atlas_depth, ap).r, dobs, o);
     w += 3u;
   }
 }
