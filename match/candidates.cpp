@@ -3,6 +3,7 @@
 #include <Eigen/Geometry>
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <numeric>
 
 #include "core/kdtree.hpp"
@@ -95,13 +96,15 @@ double coverage(const CandidateModel& m, const KdTree& seg_tree, const Pose& T_c
   }
   const std::vector<char> seen = unhidden(front, occlusion_cells, m.spacing_m);
   size_t facing = 0, covered = 0;
-  const float max_d2 = static_cast<float>(max_d * max_d);
+  // d2 <= max_d2 is d2 < the next float up: the bounded search never opens the far branches that the points
+  // of an occluded part would send an unbounded one into.
+  const float bound2 = std::nextafter(static_cast<float>(max_d * max_d), std::numeric_limits<float>::infinity());
   for (size_t k = 0; k < front.size(); ++k) {
     if (!seen[k]) continue;
     ++facing;
     size_t j;
     float d2;
-    covered += seg_tree.nearest(front[k].cast<float>(), j, d2) && d2 <= max_d2;
+    covered += seg_tree.nearest_within(front[k].cast<float>(), bound2, j, d2);
   }
   return facing ? static_cast<double>(covered) / static_cast<double>(facing) : 0.0;
 }
