@@ -35,13 +35,16 @@ class GpuSceneTest : public test::VulkanTest {
 
   /// GPU cells against build_cells on the GPU's tiles; returns the cells.
   SceneCells compare(int stride, const GpuRendererOptions& options, const ComposeParams& compose) {
+    return compare(stride, options, compose, hypotheses());
+  }
+  SceneCells compare(int stride, const GpuRendererOptions& options, const ComposeParams& compose,
+                     const std::vector<Hypothesis>& hyps) {
     auto s = GpuScorer::create(*ctx_, scene_->lib, {}, {}, options);
     EXPECT_TRUE(s.ok()) << s.message();
     if (!s) return {};
     scorer_ = std::move(s).value();
     auto obs = prepare_observed(scene_->frame, stride);
     EXPECT_TRUE(obs.ok());
-    const auto hyps = hypotheses();
     auto gpu = scorer_->score_scene(*obs, hyps, compose);
     EXPECT_TRUE(gpu.ok()) << gpu.message();
     if (!gpu) return {};
@@ -135,6 +138,18 @@ TEST_F(GpuSceneTest, CellsEqualTheCpuReferenceWithTheSupportPlaneExcluded) {
               static_cast<unsigned long long>(near_without), static_cast<unsigned long long>(near_with));
   EXPECT_LT(near_with, near_without * 3 / 4);  // much of "near" is the table; the rest, decoys inside objects
   EXPECT_GT(near_with, 0u);
+}
+
+TEST_F(GpuSceneTest, PixelsWithMoreEntriesThanTheShaderKeepsStayExact) {
+  // shaders/compose.comp keeps a pixel's first 16 entries from its one walk over the tiles; a pixel with more
+  // walks them again. Twenty copies of one object 1 mm apart, on the real frame, give pixels of 20 entries.
+  std::vector<Hypothesis> hyps = hypotheses();
+  for (int k = 1; k < 20; ++k)
+    hyps.push_back({scene_->gt[0].obj_id, test::shifted(scene_->gt[0].T_cam_model, {0.001 * k, 0.0, 0.0}), 1});
+  const SceneCells cells = compare(1, {}, {}, hyps);
+  uint32_t most = 0;
+  for (const Cell& c : cells.cells) most = std::max(most, static_cast<uint32_t>(c.count));
+  EXPECT_GT(most, 16u) << "the comparison must cover pixels beyond the shader's 16 kept entries";
 }
 
 TEST_F(GpuSceneTest, AGroupLargerThanAnAtlasPageIsSplitOverPagesAndStaysExact) {
