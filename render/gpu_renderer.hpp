@@ -21,6 +21,14 @@ struct GpuRendererOptions {
   /// glibc's defaults they are unmapped and page-faulted in again on every batch, which cost 3.5x in
   /// bench_render. Process-wide; harmless on a GPU driver.
   bool keep_heap_mapped = true;
+  /// Where GpuScorer::score_scene composes the scene cells (render/scene_cells.hpp) from the tiles it rendered.
+  /// Device: shaders/compose.comp on the atlas. Host: the tiles' depth and hsv planes are copied back with the
+  /// evidence and build_cells (the CPU reference) composes them -- the same cells from the same tiles. Auto: Host
+  /// on a software Vulkan device (VK_PHYSICAL_DEVICE_TYPE_CPU, lavapipe), whose shader runs on the host's cores
+  /// anyway, as SIMD lanes that wait for each other at every divergent loop over a pixel's tiles (YCB-V frame 2:
+  /// 0.5 s of its 0.9 s of verification); Device on a GPU.
+  enum class ComposeOn { Auto, Device, Host };
+  ComposeOn compose_on = ComposeOn::Auto;
 };
 
 /// Timing and batching figures of the last call.
@@ -29,6 +37,7 @@ struct GpuRenderStats {
   int draws = 0;         ///< instanced draw calls
   long tile_pixels = 0;  ///< pixels rendered and read back
   int compose_reruns = 0;  ///< scene compositions run again because their record buffer was too small
+  bool composed_on_host = false;  ///< the last scene's cells were composed on the host (GpuRendererOptions)
 };
 
 class GpuRenderer final : public Renderer {

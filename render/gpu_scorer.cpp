@@ -54,6 +54,8 @@ struct GpuScorer::Impl {
   gpu::ComputeBindings bind;  // set layout, pipeline layout, pool and the one set
   vk::Pipeline evidence_pipe, sites_pipe;
   vk::BufferAlloc obs_depth, obs_hsv, tiles, sites, counters, site_out;  // host-visible
+  vk::BufferAlloc readback;   // host composition: the pages' depth and hsv planes (host-visible)
+  bool host_compose = false;  // GpuRendererOptions::compose_on, resolved for the device
   std::unique_ptr<gpu::ComposePass> compose;  // created on the first scene request
   // The pages' composition records on the host, kept between requests: a fresh vector of a frame's records
   // (3.65 M words in YCB-V frame 2's last round) costs a page fault per 4 KiB again on every request.
@@ -75,10 +77,11 @@ struct GpuScorer::Impl {
     return {};
   }
 
-  Status ensure(vk::BufferAlloc& buf, VkDeviceSize bytes) {
+  Status ensure(vk::BufferAlloc& buf, VkDeviceSize bytes,
+                VkBufferUsageFlags usage = VK_BUFFER_USAGE_STORAGE_BUFFER_BIT) {
     bytes = std::max<VkDeviceSize>(bytes, 256);
     if (buf.buffer && buf.size >= bytes) return {};
-    auto b = ctx.create_buffer(bytes + bytes / 2, VK_BUFFER_USAGE_STORAGE_BUFFER_BIT, true);
+    auto b = ctx.create_buffer(bytes + bytes / 2, usage, true);
     if (!b) return b.error();
     buf = std::move(b).value();
     return {};
@@ -118,6 +121,9 @@ Result<std::unique_ptr<GpuScorer>> GpuScorer::create(const vk::Context& context,
   out->renderer_ = std::move(r).value();
   out->impl_ = std::make_unique<Impl>(context);
   out->impl_->params = evidence;
+  out->impl_->host_compose =
+      options.compose_on == GpuRendererOptions::ComposeOn::Host ||
+      (options.compose_on == GpuRendererOptions::ComposeOn::Auto && context.info().type == VK_PHYSICAL_DEVICE_TYPE_CPU);
   if (Status s = out->impl_->init(); !s) return s.error();
   return out;
 }
@@ -130,7 +136,7 @@ Result<std::vector<HypothesisEvidence>> GpuScorer::score(const ObservedFrame& ob
 Result<SceneEvidence> GpuScorer::score_scene(const ObservedFrame& observed, const std::vector<Hypothesis>& hyps,
                                              const ComposeParams& compose, const CellsKeep& keep) {
   if (Status s = compose.validate(); !s) return s.error();
-  if (!impl_->compose) {
+  if (!impl_->compose && !impl_->host_compose) {
     auto c = gpu::ComposePass::create(impl_->ctx);
     if (!c) return c.error();
     impl_->compose = std::move(c).value();
@@ -240,8 +246,10 @@ Result<std::vector<HypothesisEvidence>> GpuScorer::run(const ObservedFrame& obse
                  0,
                  im.params.depth_inlier_per_m2,
                  hue_agreement8(im.params.hue_agreement_deg)};
+  const bool host = compose && im.host_compose;  // cells by build_cells on the tiles read back
+  stats_.composed_on_host = host;
   std::vector<ScenePage> pages;
-  if (compose) {
+  if (compose && !host) {
     pages = pack_overlap_groups(std::move(placed).value(), st.atlas_side);
   } else {
     for (auto& p : gpu::pack_pages(std::move(placed).value(), st.atlas_side)) pages.push_back({std::move(p), false});
@@ -251,6 +259,9 @@ Result<std::vector<HypothesisEvidence>> GpuScorer::run(const ObservedFrame& obse
   std::vector<uint32_t>& records = im.records;
   records.clear();
   std::vector<uint32_t> near_single(compose ? hyps.size() : 0, 0);
+  std::vector<TileRender> host_tiles(host ? hyps.size() : 0);
+  for (size_t i = 0; i < host_tiles.size(); ++i) host_tiles[i].hypothesis = static_cast<int>(i);
+  std::vector<VkDeviceSize> offsets;  // host composition: each tile's depth then hsv plane in the readback buffer
   for (auto& scene_page : pages) {
     std::vector<gpu::Placement>& page = scene_page.tiles;
     auto gms = st.prepare_page(cam, hyps, page, false);
@@ -278,7 +289,16 @@ Result<std::vector<HypothesisEvidence>> GpuScorer::run(const ObservedFrame& obse
     im.ctx.flush(im.tiles);
     im.ctx.flush(im.sites);
     im.write_set(st);
-    if (compose) {
+    if (host) {
+      offsets.assign(page.size(), 0);
+      VkDeviceSize total = 0;
+      for (size_t k = 0; k < page.size(); ++k) {
+        offsets[k] = total;
+        total += static_cast<VkDeviceSize>(page[k].roi.area()) * 8;
+      }
+      if (Status s = im.ensure(im.readback, total, VK_BUFFER_USAGE_TRANSFER_DST_BIT); !s) return s.error();
+    }
+    if (compose && !host) {
       if (Status c = im.compose->prepare(observed, page, hyps, photometric, im.params, *compose, st, im.obs_depth,
                                          im.obs_hsv, scene_page.record_all);
           !c)
@@ -298,15 +318,67 @@ Result<std::vector<HypothesisEvidence>> GpuScorer::run(const ObservedFrame& obse
         vkCmdBindPipeline(cb, VK_PIPELINE_BIND_POINT_COMPUTE, im.sites_pipe);
         vkCmdDispatch(cb, static_cast<uint32_t>((sites.size() + 63) / 64), 1, 1);
       }
+      if (host) {
+        // GENERAL (as the render pass leaves them, for compute) -> TRANSFER_SRC for the copies; the next page's
+        // render pass starts from UNDEFINED.
+        const VkImage planes[2] = {st.att_depth.image, st.att_hsv.image};
+        VkImageMemoryBarrier to_src[2];
+        for (int p = 0; p < 2; ++p) {
+          VkImageMemoryBarrier& b = to_src[p];
+          b = {VK_STRUCTURE_TYPE_IMAGE_MEMORY_BARRIER};
+          b.srcAccessMask = VK_ACCESS_COLOR_ATTACHMENT_WRITE_BIT;
+          b.dstAccessMask = VK_ACCESS_TRANSFER_READ_BIT;
+          b.oldLayout = VK_IMAGE_LAYOUT_GENERAL;
+          b.newLayout = VK_IMAGE_LAYOUT_TRANSFER_SRC_OPTIMAL;
+          b.srcQueueFamilyIndex = b.dstQueueFamilyIndex = VK_QUEUE_FAMILY_IGNORED;
+          b.image = planes[p];
+          b.subresourceRange = {VK_IMAGE_ASPECT_COLOR_BIT, 0, 1, 0, 1};
+        }
+        // The evidence and site passes read the attachments too: the copies wait for them (layout change).
+        vkCmdPipelineBarrier(cb, VK_PIPELINE_STAGE_COLOR_ATTACHMENT_OUTPUT_BIT | VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT,
+                             VK_PIPELINE_STAGE_TRANSFER_BIT, 0, 0, nullptr, 0, nullptr, 2, to_src);
+        std::vector<VkBufferImageCopy> regions(page.size());
+        for (int p = 0; p < 2; ++p) {
+          for (size_t k = 0; k < page.size(); ++k) {
+            VkBufferImageCopy& r = regions[k];
+            r = {};
+            r.bufferOffset = offsets[k] + static_cast<VkDeviceSize>(page[k].roi.area()) * 4 * p;
+            r.imageSubresource = {VK_IMAGE_ASPECT_COLOR_BIT, 0, 0, 1};
+            r.imageOffset = {page[k].x, page[k].y, 0};
+            r.imageExtent = {static_cast<uint32_t>(page[k].roi.width), static_cast<uint32_t>(page[k].roi.height), 1};
+          }
+          vkCmdCopyImageToBuffer(cb, planes[p], VK_IMAGE_LAYOUT_TRANSFER_SRC_OPTIMAL, im.readback.buffer,
+                                 static_cast<uint32_t>(regions.size()), regions.data());
+        }
+      }
       VkMemoryBarrier mb{VK_STRUCTURE_TYPE_MEMORY_BARRIER};
-      mb.srcAccessMask = VK_ACCESS_SHADER_WRITE_BIT;
+      mb.srcAccessMask = VK_ACCESS_SHADER_WRITE_BIT | VK_ACCESS_TRANSFER_WRITE_BIT;
       mb.dstAccessMask = VK_ACCESS_HOST_READ_BIT;
-      vkCmdPipelineBarrier(cb, VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT, VK_PIPELINE_STAGE_HOST_BIT, 0, 1, &mb, 0, nullptr,
-                           0, nullptr);
-      if (compose) im.compose->record(cb);
+      vkCmdPipelineBarrier(cb, VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT | VK_PIPELINE_STAGE_TRANSFER_BIT,
+                           VK_PIPELINE_STAGE_HOST_BIT, 0, 1, &mb, 0, nullptr, 0, nullptr);
+      if (compose && !host) im.compose->record(cb);
     });
     if (!s) return s.error();
-    while (compose) {  // the attachments still hold the page: a too-small record buffer only re-runs the dispatch
+    if (host) {
+      im.ctx.invalidate(im.readback);
+      const auto* base = static_cast<const uint8_t*>(im.readback.mapped);
+      for (size_t k = 0; k < page.size(); ++k) {
+        const gpu::Placement& t = page[k];
+        TileRender& tr = host_tiles[t.hyp];
+        tr.roi = t.roi;
+        tr.level = t.level;
+        const size_t n = static_cast<size_t>(t.roi.area());
+        tr.depth = DepthImage(t.roi.width, t.roi.height);
+        tr.hsv = Image<Rgba8>(t.roi.width, t.roi.height);
+        std::memcpy(tr.depth.data.data(), base + offsets[k], n * 4);
+        std::memcpy(tr.hsv.data.data(), base + offsets[k] + n * 4, n * 4);
+        // Score mode draws no colour plane; build_cells takes a pixel's colour from hsv and its coverage from the
+        // colour's alpha, which is the hsv alpha.
+        tr.color = Image<Rgba8>(t.roi.width, t.roi.height);
+        for (size_t i = 0; i < n; ++i) tr.color.data[i].a = tr.hsv.data[i].a;
+      }
+    }
+    while (compose && !host) {  // the attachments still hold the page: a too-small record buffer only re-runs the dispatch
       auto done = im.compose->collect(records, near_single);
       if (!done) return done.error();
       if (*done) break;
@@ -349,7 +421,13 @@ Result<std::vector<HypothesisEvidence>> GpuScorer::run(const ObservedFrame& obse
                                   std::sqrt(static_cast<double>(var_a) * static_cast<double>(var_b)));
     }
   }
-  if (compose) {
+  if (host) {
+    std::vector<uint8_t> flags;
+    if (keep) flags = keep(out);
+    auto c = build_cells(observed, host_tiles, hyps, st.library, im.params, *compose, keep ? &flags : nullptr);
+    if (!c) return c.error();
+    *cells = std::move(c).value();
+  } else if (compose) {
     std::vector<uint8_t> flags;
     if (keep) flags = keep(out);
     auto c = build_cells_from_records(observed.stride, out, near_single, records.data(), records.size(),

@@ -1,7 +1,8 @@
 // Scene composition on the GPU (shaders/compose.comp via GpuScorer::score_scene) against the CPU reference
 // build_cells on the GPU's own tiles: identical cells (exact integer sums), on the real YCB-Video frame with
 // decoys at full resolution and on a grid of stride 2, across several atlas pages, with a record buffer that
-// has to grow; and the same best scene from the GPU and the CPU backends.
+// has to grow; the host composition (GpuRendererOptions::compose_on, lavapipe's default) on the same tiles gives the
+// same cells; and the same best scene from the GPU and the CPU backends.
 #include <algorithm>
 
 #include <gmock/gmock.h>
@@ -33,12 +34,25 @@ class GpuSceneTest : public test::VulkanTest {
     return hyps;
   }
 
-  /// GPU cells against build_cells on the GPU's tiles; returns the cells.
+  static GpuRendererOptions on(GpuRendererOptions options, GpuRendererOptions::ComposeOn where) {
+    options.compose_on = where;
+    return options;
+  }
+
+  /// GPU cells, composed on the host and then by shaders/compose.comp, against build_cells on the GPU's tiles;
+  /// returns the shader's cells (scorer_ is the shader's).
   SceneCells compare(int stride, const GpuRendererOptions& options, const ComposeParams& compose) {
     return compare(stride, options, compose, hypotheses());
   }
   SceneCells compare(int stride, const GpuRendererOptions& options, const ComposeParams& compose,
                      const std::vector<Hypothesis>& hyps) {
+    compare_one(stride, on(options, GpuRendererOptions::ComposeOn::Host), compose, hyps);
+    return compare_one(stride, on(options, GpuRendererOptions::ComposeOn::Device), compose, hyps);
+  }
+  SceneCells compare_one(int stride, const GpuRendererOptions& options, const ComposeParams& compose,
+                         const std::vector<Hypothesis>& hyps) {
+    SCOPED_TRACE(options.compose_on == GpuRendererOptions::ComposeOn::Host ? "composed on the host"
+                                                                           : "composed by compose.comp");
     auto s = GpuScorer::create(*ctx_, scene_->lib, {}, {}, options);
     EXPECT_TRUE(s.ok()) << s.message();
     if (!s) return {};
@@ -48,6 +62,7 @@ class GpuSceneTest : public test::VulkanTest {
     auto gpu = scorer_->score_scene(*obs, hyps, compose);
     EXPECT_TRUE(gpu.ok()) << gpu.message();
     if (!gpu) return {};
+    EXPECT_EQ(scorer_->last_stats().composed_on_host, options.compose_on == GpuRendererOptions::ComposeOn::Host);
     auto tiles = scorer_->renderer().render_tiles(obs->camera, hyps);
     EXPECT_TRUE(tiles.ok());
     auto ref = build_cells(*obs, *tiles, hyps, scene_->lib, {}, compose);
@@ -185,6 +200,7 @@ TEST_F(GpuSceneTest, OverlapGroupsStayWholeOnOnePageEachWhenTheAtlasIsSmall) {
     for (int k = 0; k < 6; ++k) hyps.push_back({1, pose(x, 0.004 * k, (x < 0 ? 0.3 : -0.3) + 0.05 * k), 1});
   GpuRendererOptions small;
   small.atlas_size = 320;
+  small.compose_on = GpuRendererOptions::ComposeOn::Device;  // the pages are the shader's
   auto s = GpuScorer::create(*ctx_, lib, {}, {}, small);
   ASSERT_TRUE(s.ok());
   scorer_ = std::move(s).value();
@@ -226,7 +242,9 @@ TEST_F(GpuSceneTest, CellsKeptFromTheEvidenceAreTheCellsWithTheOthersEntriesRemo
   };
   GpuRendererOptions small;
   small.atlas_size = 320;  // grown to the 320x240 grid: more than one page
-  for (const GpuRendererOptions& options : {GpuRendererOptions{}, small}) {
+  using On = GpuRendererOptions::ComposeOn;
+  for (const GpuRendererOptions& options : {on({}, On::Device), on(small, On::Device), on({}, On::Host), on(small, On::Host)}) {
+    SCOPED_TRACE(options.compose_on == On::Host ? "composed on the host" : "composed by compose.comp");
     auto s = GpuScorer::create(*ctx_, scene_->lib, {}, {}, options);
     ASSERT_TRUE(s.ok()) << s.message();
     scorer_ = std::move(s).value();
@@ -278,7 +296,7 @@ TEST_F(GpuSceneTest, CellsKeptFromTheEvidenceAreTheCellsWithTheOthersEntriesRemo
 }
 
 TEST_F(GpuSceneTest, RecordsBeyondTheLimitAreAClearError) {
-  auto s = GpuScorer::create(*ctx_, scene_->lib);
+  auto s = GpuScorer::create(*ctx_, scene_->lib, {}, {}, on({}, GpuRendererOptions::ComposeOn::Device));
   ASSERT_TRUE(s.ok());
   scorer_ = std::move(s).value();
   auto obs = prepare_observed(scene_->frame, 1);
@@ -290,6 +308,18 @@ TEST_F(GpuSceneTest, RecordsBeyondTheLimitAreAClearError) {
   EXPECT_THAT(r.message(), ::testing::HasSubstr("max_record_words"));
   // and the scorer still works afterwards
   EXPECT_TRUE(scorer_->score_scene(*obs, hypotheses(), {}).ok());
+}
+
+TEST_F(GpuSceneTest, AutoComposesOnTheHostExactlyWhenTheDeviceIsSoftware) {
+  auto s = GpuScorer::create(*ctx_, scene_->lib);
+  ASSERT_TRUE(s.ok());
+  scorer_ = std::move(s).value();
+  auto obs = prepare_observed(scene_->frame, 2);
+  ASSERT_TRUE(obs.ok());
+  ASSERT_TRUE(scorer_->score_scene(*obs, hypotheses(), {}).ok());
+  EXPECT_EQ(scorer_->last_stats().composed_on_host, ctx_->info().type == VK_PHYSICAL_DEVICE_TYPE_CPU);
+  ASSERT_TRUE(scorer_->score(*obs, hypotheses()).ok());  // evidence alone composes nothing
+  EXPECT_FALSE(scorer_->last_stats().composed_on_host);
 }
 
 TEST_F(GpuSceneTest, GpuAndCpuBackendsFindTheSameBestScene) {
