@@ -38,4 +38,16 @@ Result<ObservedFrame> prepare_observed(const Frame& frame, int stride, const Dep
   return out;
 }
 
+Result<const ObservedFrame*> ObservedGrids::get(const Frame& frame, int stride, const DepthHoleRules& holes) {
+  if (frame_ && frame_ != &frame) return Error{"observed grids: these grids belong to another frame"};
+  auto it = grids_.find(stride);
+  if (it == grids_.end()) {
+    auto obs = prepare_observed(frame, stride, holes);
+    if (!obs) return obs.error();
+    frame_ = &frame;
+    it = grids_.emplace(stride, std::move(obs).value()).first;
+  }
+  return &it->second;
+}
+
 }  // namespace hvs

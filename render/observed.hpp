@@ -1,5 +1,7 @@
 #pragma once
 // The observed frame prepared once for scoring: depth [m] and (hue, saturation, intensity, valid) per pixel.
+#include <map>
+
 #include "core/depth_holes.hpp"
 #include "core/frame.hpp"
 #include "core/image.hpp"
@@ -21,6 +23,20 @@ struct ObservedFrame {
 /// comparison then finds the observed surface "nearer" than any hypothesis, so they count as hidden (occluded:
 /// no evidence either way) instead of as missing, on the CPU and on the GPU alike; holes it does not explain stay 0.
 Result<ObservedFrame> prepare_observed(const Frame& frame, int stride = 1, const DepthHoleRules& holes = {});
+
+/// One frame sampled to each pixel stride asked for, each prepared (prepare_observed) by the first request for it:
+/// for callers that score the same frame again and again (recognize's explaining-away rounds, the cascade's
+/// levels). Only for one frame, unchanged, and one set of hole rules: a request for another Frame object is an
+/// error, as the grids would be another frame's.
+class ObservedGrids {
+ public:
+  Result<const ObservedFrame*> get(const Frame& frame, int stride, const DepthHoleRules& holes);
+  size_t prepared() const { return grids_.size(); }  ///< grids prepared so far
+
+ private:
+  const Frame* frame_ = nullptr;
+  std::map<int, ObservedFrame> grids_;  // stride -> the frame sampled to it
+};
 
 /// The depth an explained hole has in ObservedFrame::depth.
 inline constexpr float kExplainedHoleDepth = -1.0f;

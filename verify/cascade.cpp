@@ -65,7 +65,7 @@ std::optional<Verdict> coarse_rejection(const HypothesisEvidence& e, int stride,
 }
 
 CascadeOutcome run_cascade(EvidenceBackend& backend, const Frame& frame, const std::vector<Hypothesis>& hyps,
-                           const VerifyParams& params) {
+                           const VerifyParams& params, ObservedGrids* shared_grids) {
   const size_t n = hyps.size();
   CascadeOutcome out;
   out.stride.assign(n, 0);
@@ -86,7 +86,8 @@ CascadeOutcome run_cascade(EvidenceBackend& backend, const Frame& frame, const s
   EvidenceBackend& coarse = backend.coarse_backend(params.cascade.coarse_backend);
   std::vector<int> alive, last(n, 1 << 20);  // last: stride of the previous level scored
   for (size_t i = 0; i < n; ++i) alive.push_back(static_cast<int>(i));
-  std::map<int, ObservedFrame> grids;  // stride -> the frame sampled to it
+  ObservedGrids own_grids;
+  ObservedGrids& grids = shared_grids ? *shared_grids : own_grids;
   for (int level = 0; !alive.empty(); ++level) {
     std::map<int, std::vector<int>> by_stride;
     std::vector<int> next;
@@ -102,16 +103,12 @@ CascadeOutcome run_cascade(EvidenceBackend& backend, const Frame& frame, const s
     out.scored.push_back(0);
     out.rejected.push_back(0);
     for (auto& [s, members] : by_stride) {
-      auto it = grids.find(s);
-      if (it == grids.end()) {
-        auto obs = prepare_observed(frame, s, params.evidence.holes);
-        if (!obs) return all_survive();
-        it = grids.emplace(s, std::move(obs).value()).first;
-      }
+      auto grid = grids.get(frame, s, params.evidence.holes);
+      if (!grid) return all_survive();
       std::vector<Hypothesis> batch;
       batch.reserve(members.size());
       for (int i : members) batch.push_back(hyps[i]);
-      auto scored = coarse.score(it->second, batch);
+      auto scored = coarse.score(**grid, batch);
       if (!scored || scored->size() != batch.size()) return all_survive();
       out.scored.back() += members.size();
       for (size_t k = 0; k < members.size(); ++k) {

@@ -61,9 +61,10 @@ struct CascadeOutcome {
 };
 
 /// The coarse levels for `hyps` on `frame`. With the cascade off, or when a coarse level fails (the full level then
-/// reports the error with the right hypothesis index), every hypothesis survives.
+/// reports the error with the right hypothesis index), every hypothesis survives. `grids`: the frame's sampled
+/// grids from earlier calls on it (render/observed.hpp; null: prepared here for this call).
 CascadeOutcome run_cascade(EvidenceBackend& backend, const Frame& frame, const std::vector<Hypothesis>& hyps,
-                           const VerifyParams& params);
+                           const VerifyParams& params, ObservedGrids* grids = nullptr);
 
 namespace detail {
 /// The survivors' hypotheses, in their order.

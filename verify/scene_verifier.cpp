@@ -35,12 +35,14 @@ Result<SceneVerification> verify_scene(EvidenceBackend& backend, const RenderMod
   if (Status s = params.validate(); !s) return s.error();
   if (Status s = scene.validate(); !s) return s.error();
   if (Status s = search.validate(); !s) return s.error();
-  auto observed = prepare_observed(frame, params.pixel_stride, params.evidence.holes);
+  ObservedGrids own_grids;  // without a memo, this call's
+  ObservedGrids& grids = memo ? memo->grids() : own_grids;
+  auto observed = grids.get(frame, params.pixel_stride, params.evidence.holes);
   if (!observed) return observed.error();
   // The support plane first: its points are never clutter (render/scene_cells.hpp).
   SceneParams used = scene;
   std::optional<Plane> support = scene.support;
-  if (!support && scene.estimate_support) support = estimate_support_plane(*observed);
+  if (!support && scene.estimate_support) support = estimate_support_plane(**observed);
   if (support) {
     used.compose.exclude_plane = true;
     for (int k = 0; k < 3; ++k) used.compose.plane[k] = static_cast<float>(support->normal[k]);
@@ -48,7 +50,7 @@ Result<SceneVerification> verify_scene(EvidenceBackend& backend, const RenderMod
   }
   // The cascade's rejections are never candidates: the cells of the survivors alone are those of every hypothesis
   // with the non-candidates' entries removed, which is all the search reads (keep_entries in verify/scene.cpp).
-  CascadeOutcome cascade = run_cascade(backend, frame, hyps, params);
+  CascadeOutcome cascade = run_cascade(backend, frame, hyps, params, &grids);
   if (memo) {  // survivors rejected alone before: their kept evidence stands in for a measurement (stride 0)
     std::vector<int> todo;
     for (int i : cascade.survivors) {
@@ -69,7 +71,7 @@ Result<SceneVerification> verify_scene(EvidenceBackend& backend, const RenderMod
       return flags;
     };
   auto measured = detail::score_survivors(hyps, cascade, [&](const std::vector<Hypothesis>& h) {
-    return backend.score_scene(*observed, h, used.compose, keep);
+    return backend.score_scene(**observed, h, used.compose, keep);
   });
   if (!measured) return measured.error();
   const size_t survivors = cascade.survivors.size();

@@ -83,7 +83,8 @@ struct SceneVerification {
 /// hypothesis found here is not measured again: its kept evidence is judged again -- the same verdict, since
 /// nothing it depends on has changed -- and, not passing alone, it is no candidate of the search, whose cells it
 /// therefore does not change (as with the cascade's rejections). Only for calls on one frame, one model library,
-/// one backend and the same VerifyParams; a hypothesis is its model and the bits of its pose.
+/// one backend and the same VerifyParams; a hypothesis is its model and the bits of its pose. The memo also keeps the
+/// frame's sampled grids (full resolution and the cascade's strides), prepared by the first call.
 class RejectionMemo {
  public:
   /// The kept evidence of `h` (counted as reused), or null.
@@ -91,10 +92,12 @@ class RejectionMemo {
   void add(const Hypothesis& h, HypothesisEvidence evidence) { kept_[pose_key(h)] = std::move(evidence); }
   size_t size() const { return kept_.size(); }
   size_t reused() const { return reused_; }  ///< hypotheses the calls so far took from here instead of measuring
+  ObservedGrids& grids() { return grids_; }
 
  private:
   std::unordered_map<std::string, HypothesisEvidence> kept_;
   size_t reused_ = 0;
+  ObservedGrids grids_;
 };
 
 /// Verifies `hyps` as a scene: per-hypothesis verdicts, then the search for the best consistent subset

@@ -285,6 +285,39 @@ TEST(ObservedFrame, SampledPixelIsTheFramePixelAtStrideTimesItsIndex) {
   EXPECT_THAT(bad.message(), ::testing::HasSubstr("stride"));
 }
 
+TEST(ObservedGrids, PreparesEachStrideOnceAsPrepareObservedWouldAndOnlyForItsFrame) {
+  Frame f;
+  f.camera = {500, 510, 301.3, 222.7, 101, 77};
+  f.depth = DepthImage(101, 77);
+  f.color = ColorImage(101, 77);
+  for (int v = 0; v < 77; ++v)
+    for (int u = 0; u < 101; ++u) {
+      f.depth.at(u, v) = (u / 7 + v / 5) % 4 == 0 ? 0.0f : 0.5f + 0.001f * u;  // holes, some of them explained
+      f.color.at(u, v) = {static_cast<uint8_t>(u), static_cast<uint8_t>(v), 200};
+    }
+  ObservedGrids grids;
+  for (int stride : {1, 2, 4}) {
+    auto a = grids.get(f, stride, {});
+    ASSERT_TRUE(a.ok()) << a.message();
+    auto b = grids.get(f, stride, {});
+    ASSERT_TRUE(b.ok());
+    EXPECT_EQ(*a, *b) << "prepared once";
+    auto fresh = prepare_observed(f, stride, {});
+    ASSERT_TRUE(fresh.ok());
+    EXPECT_EQ((*a)->camera.width, fresh->camera.width);
+    EXPECT_EQ((*a)->depth.data, fresh->depth.data) << stride;
+    EXPECT_EQ((*a)->hsv.data, fresh->hsv.data) << stride;
+  }
+  EXPECT_EQ(grids.prepared(), 3u);
+  auto bad = grids.get(f, 9, {});
+  ASSERT_FALSE(bad.ok());
+  EXPECT_THAT(bad.message(), ::testing::HasSubstr("stride"));
+  const Frame other = f;
+  auto wrong = grids.get(other, 1, {});
+  ASSERT_FALSE(wrong.ok());
+  EXPECT_THAT(wrong.message(), ::testing::HasSubstr("another frame"));
+}
+
 TEST_F(GpuScorerTest, RejectsAnObservedFrameOfTheWrongSize) {
   ASSERT_TRUE(lib_.add(test::make_box(1, 0.05, 0.05, 0.05)).ok());
   auto s = GpuScorer::create(*ctx_, lib_);
