@@ -26,7 +26,7 @@ struct GpuRendererOptions {
   /// evidence and build_cells (the CPU reference) composes them -- the same cells from the same tiles. Auto: Host
   /// on a software Vulkan device (VK_PHYSICAL_DEVICE_TYPE_CPU, lavapipe), whose shader runs on the host's cores
   /// anyway, as SIMD lanes that wait for each other at every divergent loop over a pixel's tiles (YCB-V frame 2:
-  /// 0.5 s of its 0.9 s of verification); Device on a GPU.
+  /// 0.33 s of its 0.84 s of verification, bench/README.md); Device on a GPU.
   enum class ComposeOn { Auto, Device, Host };
   ComposeOn compose_on = ComposeOn::Auto;
 };
