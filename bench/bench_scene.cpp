@@ -1,7 +1,8 @@
 // Scene hypotheses on the real four-object YCB-Video frame (test 2/2): how fast scene hypotheses X are scored,
 // what the composition costs per frame, and how close the searches come to the exact optimum.
-//   1. composition per frame: GPU evidence alone, GPU evidence + composition cells (compose.comp), and the CPU
-//      reference (CpuRenderer tiles + score_tile + build_cells), same hypotheses, same run;
+//   1. composition per frame: GPU evidence alone, GPU evidence + composition cells (compose.comp), GPU evidence +
+//      the tiles' planes composed on the host (build_cells; a software device's default), and the CPU reference
+//      (CpuRenderer tiles + score_tile + build_cells), same hypotheses, same run;
 //   2. scene evaluations per second: the cells evaluated for a whole subset (evaluate_scene), the search's
 //      incremental evaluation (one hypothesis flipped), and the pixel-by-pixel CPU reference (compose_reference);
 //   3. search quality: random small scenes (12-18 of a pool of ground truth and perturbed poses) solved
@@ -84,7 +85,14 @@ int main(int argc, char** argv) {
   auto ctx = vk::Context::create();
   if (!obs || !ctx) return std::fprintf(stderr, "bench_scene: no observed frame or Vulkan context\n"), 2;
   auto scorer = GpuScorer::create(**ctx, lib);
-  if (!scorer) return std::fprintf(stderr, "bench_scene: %s\n", scorer.message().c_str()), 2;
+  GpuRendererOptions on_host;  // the composition of a software device's default (GpuRendererOptions::compose_on)
+  on_host.compose_on = GpuRendererOptions::ComposeOn::Host;
+  GpuRendererOptions on_device;
+  on_device.compose_on = GpuRendererOptions::ComposeOn::Device;
+  auto host_scorer = GpuScorer::create(**ctx, lib, {}, {}, on_host);
+  auto device_scorer = GpuScorer::create(**ctx, lib, {}, {}, on_device);
+  if (!scorer || !host_scorer || !device_scorer)
+    return std::fprintf(stderr, "bench_scene: %s\n", (scorer ? host_scorer ? device_scorer : host_scorer : scorer).message().c_str()), 2;
   const EvidenceParams evidence;
   const ComposeParams compose;
   std::printf("device: %s; YCB-V test 2/2 (640x480, pixel stride %d), 4 objects; median of %d runs\n\n",
@@ -96,9 +104,10 @@ int main(int argc, char** argv) {
   CpuRenderer cpu_renderer(lib);
   for (int per_gt : {4, 24}) {
     const auto hyps = pool(gt, per_gt, 7 + per_gt);
-    (void)(*scorer)->score_scene(*obs, hyps, compose);  // warm-up (uploads)
+    for (auto* s : {&*scorer, &*host_scorer, &*device_scorer}) (void)(*s)->score_scene(*obs, hyps, compose);  // uploads
     const double te = median_seconds(repeats, [&] { (void)(*scorer)->score(*obs, hyps); });
-    const double tg = median_seconds(repeats, [&] { (void)(*scorer)->score_scene(*obs, hyps, compose); });
+    const double tg = median_seconds(repeats, [&] { (void)(*device_scorer)->score_scene(*obs, hyps, compose); });
+    const double th = median_seconds(repeats, [&] { (void)(*host_scorer)->score_scene(*obs, hyps, compose); });
     const double tc = median_seconds(std::max(1, repeats / 2), [&] {
       auto tiles = cpu_renderer.render_tiles(obs->camera, hyps);
       for (size_t i = 0; i < hyps.size(); ++i)
@@ -107,7 +116,9 @@ int main(int argc, char** argv) {
     });
     const size_t n = hyps.size();
     std::printf("| %zu | GPU evidence alone | %.1f | 1.00 |\n", n, te * 1e3);
-    std::printf("| %zu | GPU evidence + composition cells | %.1f | %.2f |\n", n, tg * 1e3, tg / te);
+    std::printf("| %zu | GPU evidence + composition cells (compose.comp) | %.1f | %.2f |\n", n, tg * 1e3, tg / te);
+    std::printf("| %zu | GPU evidence + planes read back, cells on the host (build_cells) | %.1f | %.2f |\n", n,
+                th * 1e3, th / te);
     std::printf("| %zu | CPU reference: tiles, evidence, cells | %.1f | %.2f |\n", n, tc * 1e3, tc / te);
   }
 
