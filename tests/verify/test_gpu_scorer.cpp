@@ -256,16 +256,23 @@ TEST_F(GpuScorerTest, PixelStrideTwoKeepsTheLmoVerdicts) {
   gpu->reset();
 }
 
-TEST(ObservedFrame, SampledPixelIsTheFramePixelAtStrideTimesItsIndex) {
+/// A 101 x 77 frame whose depth and colour vary with the pixel; with holes, where `depth` gives 0.
+template <class Depth>
+Frame pixel_frame(Depth depth) {
   Frame f;
   f.camera = {500, 510, 301.3, 222.7, 101, 77};
   f.depth = DepthImage(101, 77);
   f.color = ColorImage(101, 77);
   for (int v = 0; v < 77; ++v)
     for (int u = 0; u < 101; ++u) {
-      f.depth.at(u, v) = 0.5f + 0.001f * u + 0.0001f * v;
+      f.depth.at(u, v) = depth(u, v);
       f.color.at(u, v) = {static_cast<uint8_t>(u), static_cast<uint8_t>(v), 200};
     }
+  return f;
+}
+
+TEST(ObservedFrame, SampledPixelIsTheFramePixelAtStrideTimesItsIndex) {
+  const Frame f = pixel_frame([](int u, int v) { return 0.5f + 0.001f * u + 0.0001f * v; });
   auto o = prepare_observed(f, 3);
   ASSERT_TRUE(o.ok()) << o.message();
   EXPECT_EQ(o->camera.width, 34);
@@ -286,15 +293,8 @@ TEST(ObservedFrame, SampledPixelIsTheFramePixelAtStrideTimesItsIndex) {
 }
 
 TEST(ObservedGrids, PreparesEachStrideOnceAsPrepareObservedWouldAndOnlyForItsFrame) {
-  Frame f;
-  f.camera = {500, 510, 301.3, 222.7, 101, 77};
-  f.depth = DepthImage(101, 77);
-  f.color = ColorImage(101, 77);
-  for (int v = 0; v < 77; ++v)
-    for (int u = 0; u < 101; ++u) {
-      f.depth.at(u, v) = (u / 7 + v / 5) % 4 == 0 ? 0.0f : 0.5f + 0.001f * u;  // holes, some of them explained
-      f.color.at(u, v) = {static_cast<uint8_t>(u), static_cast<uint8_t>(v), 200};
-    }
+  const Frame f =  // holes, some of them explained
+      pixel_frame([](int u, int v) { return (u / 7 + v / 5) % 4 == 0 ? 0.0f : 0.5f + 0.001f * u; });
   ObservedGrids grids;
   for (int stride : {1, 2, 4}) {
     auto a = grids.get(f, stride, {});
