@@ -29,44 +29,11 @@ struct GpuRenderer::Impl {
     auto gms = state.prepare_page(cam, hyps, page, full);
     if (!gms) return gms.error();
     const int tiles = full ? 1 : static_cast<int>(page.size());
-    offsets.assign(page.size(), 0);
-    VkDeviceSize total = 0;
-    for (int k = 0; k < tiles; ++k) {
-      offsets[k] = total;
-      total += static_cast<VkDeviceSize>(page[k].roi.area()) * 4 * planes.size();
-    }
+    const VkDeviceSize total = gpu::RendererState::tile_plane_offsets(page, tiles, planes.size(), offsets);
     if (Status s = ensure_readback(total); !s) return s;
     Status s = state.ctx.submit_and_wait([&](VkCommandBuffer cb) {
       state.record_raster(cb, page, *gms, tiles, stats);
-      // GENERAL (as the render pass leaves them, for compute) -> TRANSFER_SRC for the copies.
-      std::vector<VkImageMemoryBarrier> to_src;
-      for (VkImage img : planes) {
-        VkImageMemoryBarrier b{VK_STRUCTURE_TYPE_IMAGE_MEMORY_BARRIER};
-        b.srcAccessMask = VK_ACCESS_COLOR_ATTACHMENT_WRITE_BIT;
-        b.dstAccessMask = VK_ACCESS_TRANSFER_READ_BIT;
-        b.oldLayout = VK_IMAGE_LAYOUT_GENERAL;
-        b.newLayout = VK_IMAGE_LAYOUT_TRANSFER_SRC_OPTIMAL;
-        b.srcQueueFamilyIndex = b.dstQueueFamilyIndex = VK_QUEUE_FAMILY_IGNORED;
-        b.image = img;
-        b.subresourceRange = {VK_IMAGE_ASPECT_COLOR_BIT, 0, 1, 0, 1};
-        to_src.push_back(b);
-      }
-      vkCmdPipelineBarrier(cb, VK_PIPELINE_STAGE_COLOR_ATTACHMENT_OUTPUT_BIT, VK_PIPELINE_STAGE_TRANSFER_BIT, 0, 0,
-                           nullptr, 0, nullptr, static_cast<uint32_t>(to_src.size()), to_src.data());
-      for (size_t p = 0; p < planes.size(); ++p) {
-        std::vector<VkBufferImageCopy> regions;
-        regions.reserve(tiles);
-        for (int k = 0; k < tiles; ++k) {
-          VkBufferImageCopy r{};
-          r.bufferOffset = offsets[k] + static_cast<VkDeviceSize>(page[k].roi.area()) * 4 * p;
-          r.imageSubresource = {VK_IMAGE_ASPECT_COLOR_BIT, 0, 0, 1};
-          r.imageOffset = {page[k].x, page[k].y, 0};
-          r.imageExtent = {static_cast<uint32_t>(page[k].roi.width), static_cast<uint32_t>(page[k].roi.height), 1};
-          regions.push_back(r);
-        }
-        vkCmdCopyImageToBuffer(cb, planes[p], VK_IMAGE_LAYOUT_TRANSFER_SRC_OPTIMAL, readback.buffer,
-                               static_cast<uint32_t>(regions.size()), regions.data());
-      }
+      gpu::RendererState::record_tile_copies(cb, page, tiles, planes, readback.buffer, offsets);
       VkMemoryBarrier mb{VK_STRUCTURE_TYPE_MEMORY_BARRIER};
       mb.srcAccessMask = VK_ACCESS_TRANSFER_WRITE_BIT;
       mb.dstAccessMask = VK_ACCESS_HOST_READ_BIT;

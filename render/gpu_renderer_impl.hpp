@@ -55,6 +55,17 @@ struct RendererState {
   /// depth and hsv (RasterPipeline::score).
   void record_raster(VkCommandBuffer cb, const std::vector<Placement>& page, const std::vector<const GpuModel*>& gms,
                      int tiles, GpuRenderStats& stats, bool score_only = false);
+  /// Where the first `tiles` tile rectangles of `planes` 4-byte planes go when they are packed tile after tile,
+  /// plane after plane (tile k's plane p at offsets[k] + p * 4 * area); returns the bytes of all.
+  static VkDeviceSize tile_plane_offsets(const std::vector<Placement>& page, int tiles, size_t planes,
+                                         std::vector<VkDeviceSize>& offsets);
+  /// Records the copy of the first `tiles` tile rectangles of the colour attachments `planes` into `buffer` at those
+  /// offsets: GENERAL (as record_raster leaves them; compute passes of the same submission may read them first)
+  /// -> TRANSFER_SRC, then the copies (record_raster's render pass starts from UNDEFINED: the next page needs no
+  /// transition back). The caller makes the buffer visible to the host.
+  static void record_tile_copies(VkCommandBuffer cb, const std::vector<Placement>& page, int tiles,
+                                 const std::vector<VkImage>& planes, VkBuffer buffer,
+                                 const std::vector<VkDeviceSize>& offsets);
 };
 
 }  // namespace hvs::gpu

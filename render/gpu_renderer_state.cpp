@@ -263,4 +263,49 @@ void RendererState::record_raster(VkCommandBuffer cb, const std::vector<Placemen
   for (int k = 0; k < tiles; ++k) stats.tile_pixels += page[k].roi.area();
 }
 
+VkDeviceSize RendererState::tile_plane_offsets(const std::vector<Placement>& page, int tiles, size_t planes,
+                                              std::vector<VkDeviceSize>& offsets) {
+  offsets.assign(page.size(), 0);
+  VkDeviceSize total = 0;
+  for (int k = 0; k < tiles; ++k) {
+    offsets[k] = total;
+    total += static_cast<VkDeviceSize>(page[k].roi.area()) * 4 * planes;
+  }
+  return total;
+}
+
+void RendererState::record_tile_copies(VkCommandBuffer cb, const std::vector<Placement>& page, int tiles,
+                                       const std::vector<VkImage>& planes, VkBuffer buffer,
+                                       const std::vector<VkDeviceSize>& offsets) {
+  if (tiles <= 0) return;
+  std::vector<VkImageMemoryBarrier> to_src;
+  for (VkImage img : planes) {
+    VkImageMemoryBarrier b{VK_STRUCTURE_TYPE_IMAGE_MEMORY_BARRIER};
+    b.srcAccessMask = VK_ACCESS_COLOR_ATTACHMENT_WRITE_BIT;
+    b.dstAccessMask = VK_ACCESS_TRANSFER_READ_BIT;
+    b.oldLayout = VK_IMAGE_LAYOUT_GENERAL;
+    b.newLayout = VK_IMAGE_LAYOUT_TRANSFER_SRC_OPTIMAL;
+    b.srcQueueFamilyIndex = b.dstQueueFamilyIndex = VK_QUEUE_FAMILY_IGNORED;
+    b.image = img;
+    b.subresourceRange = {VK_IMAGE_ASPECT_COLOR_BIT, 0, 1, 0, 1};
+    to_src.push_back(b);
+  }
+  vkCmdPipelineBarrier(cb, VK_PIPELINE_STAGE_COLOR_ATTACHMENT_OUTPUT_BIT | VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT,
+                       VK_PIPELINE_STAGE_TRANSFER_BIT, 0, 0, nullptr, 0, nullptr, static_cast<uint32_t>(to_src.size()),
+                       to_src.data());
+  std::vector<VkBufferImageCopy> regions(static_cast<size_t>(tiles));
+  for (size_t p = 0; p < planes.size(); ++p) {
+    for (int k = 0; k < tiles; ++k) {
+      VkBufferImageCopy& r = regions[k];
+      r = {};
+      r.bufferOffset = offsets[k] + static_cast<VkDeviceSize>(page[k].roi.area()) * 4 * p;
+      r.imageSubresource = {VK_IMAGE_ASPECT_COLOR_BIT, 0, 0, 1};
+      r.imageOffset = {page[k].x, page[k].y, 0};
+      r.imageExtent = {static_cast<uint32_t>(page[k].roi.width), static_cast<uint32_t>(page[k].roi.height), 1};
+    }
+    vkCmdCopyImageToBuffer(cb, planes[p], VK_IMAGE_LAYOUT_TRANSFER_SRC_OPTIMAL, buffer,
+                           static_cast<uint32_t>(regions.size()), regions.data());
+  }
+}
+
 }  // namespace hvs::gpu

@@ -290,12 +290,8 @@ Result<std::vector<HypothesisEvidence>> GpuScorer::run(const ObservedFrame& obse
     im.ctx.flush(im.sites);
     im.write_set(st);
     if (host) {
-      offsets.assign(page.size(), 0);
-      VkDeviceSize total = 0;
-      for (size_t k = 0; k < page.size(); ++k) {
-        offsets[k] = total;
-        total += static_cast<VkDeviceSize>(page[k].roi.area()) * 8;
-      }
+      const VkDeviceSize total =
+          gpu::RendererState::tile_plane_offsets(page, static_cast<int>(page.size()), 2, offsets);
       if (Status s = im.ensure(im.readback, total, VK_BUFFER_USAGE_TRANSFER_DST_BIT); !s) return s.error();
     }
     if (compose && !host) {
@@ -318,39 +314,9 @@ Result<std::vector<HypothesisEvidence>> GpuScorer::run(const ObservedFrame& obse
         vkCmdBindPipeline(cb, VK_PIPELINE_BIND_POINT_COMPUTE, im.sites_pipe);
         vkCmdDispatch(cb, static_cast<uint32_t>((sites.size() + 63) / 64), 1, 1);
       }
-      if (host) {
-        // GENERAL (as the render pass leaves them, for compute) -> TRANSFER_SRC for the copies; the next page's
-        // render pass starts from UNDEFINED.
-        const VkImage planes[2] = {st.att_depth.image, st.att_hsv.image};
-        VkImageMemoryBarrier to_src[2];
-        for (int p = 0; p < 2; ++p) {
-          VkImageMemoryBarrier& b = to_src[p];
-          b = {VK_STRUCTURE_TYPE_IMAGE_MEMORY_BARRIER};
-          b.srcAccessMask = VK_ACCESS_COLOR_ATTACHMENT_WRITE_BIT;
-          b.dstAccessMask = VK_ACCESS_TRANSFER_READ_BIT;
-          b.oldLayout = VK_IMAGE_LAYOUT_GENERAL;
-          b.newLayout = VK_IMAGE_LAYOUT_TRANSFER_SRC_OPTIMAL;
-          b.srcQueueFamilyIndex = b.dstQueueFamilyIndex = VK_QUEUE_FAMILY_IGNORED;
-          b.image = planes[p];
-          b.subresourceRange = {VK_IMAGE_ASPECT_COLOR_BIT, 0, 1, 0, 1};
-        }
-        // The evidence and site passes read the attachments too: the copies wait for them (layout change).
-        vkCmdPipelineBarrier(cb, VK_PIPELINE_STAGE_COLOR_ATTACHMENT_OUTPUT_BIT | VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT,
-                             VK_PIPELINE_STAGE_TRANSFER_BIT, 0, 0, nullptr, 0, nullptr, 2, to_src);
-        std::vector<VkBufferImageCopy> regions(page.size());
-        for (int p = 0; p < 2; ++p) {
-          for (size_t k = 0; k < page.size(); ++k) {
-            VkBufferImageCopy& r = regions[k];
-            r = {};
-            r.bufferOffset = offsets[k] + static_cast<VkDeviceSize>(page[k].roi.area()) * 4 * p;
-            r.imageSubresource = {VK_IMAGE_ASPECT_COLOR_BIT, 0, 0, 1};
-            r.imageOffset = {page[k].x, page[k].y, 0};
-            r.imageExtent = {static_cast<uint32_t>(page[k].roi.width), static_cast<uint32_t>(page[k].roi.height), 1};
-          }
-          vkCmdCopyImageToBuffer(cb, planes[p], VK_IMAGE_LAYOUT_TRANSFER_SRC_OPTIMAL, im.readback.buffer,
-                                 static_cast<uint32_t>(regions.size()), regions.data());
-        }
-      }
+      if (host)
+        gpu::RendererState::record_tile_copies(cb, page, static_cast<int>(page.size()),
+                                               {st.att_depth.image, st.att_hsv.image}, im.readback.buffer, offsets);
       VkMemoryBarrier mb{VK_STRUCTURE_TYPE_MEMORY_BARRIER};
       mb.srcAccessMask = VK_ACCESS_SHADER_WRITE_BIT | VK_ACCESS_TRANSFER_WRITE_BIT;
       mb.dstAccessMask = VK_ACCESS_HOST_READ_BIT;
