@@ -77,17 +77,15 @@ Candidate polish_candidate(const IcpTarget& segment, const CandidateModel& model
   const auto& mp = model.target.points();
   const auto& mn = model.target.normals();
   const float max_d2 = static_cast<float>(params.max_pair_m * params.max_pair_m);
-  // Model point i faces the camera at pose T (seen less obliquely than min_view_cos).
-  auto facing = [&](const Pose& T, size_t i, Eigen::Vector3d& x) {
-    x = T * mp[i].cast<double>();
-    return (T.R * mn[i].cast<double>()).dot(x) < -params.min_view_cos * x.norm();
-  };
-  // A cheaper first test over all model points, in the model frame: with the camera at c = R^T (-t), a point
-  // whose normal does not point towards the camera (n . (p - c) >= 0, up to rounding far below the strict
-  // margin `facing` asks for) cannot face it. (n . (p - c) is the very product `facing` compares, in the
-  // model frame, so "may face and faces" is "faces".)
-  auto may_face = [&](const Eigen::Vector3d& c, size_t i) {
-    return mn[i].cast<double>().dot(mp[i].cast<double>() - c) < 1e-9;
+  // Model point i faces the camera at pose T (seen less obliquely than min_view_cos): with the camera at
+  // c = R^T (-t) in the model frame, g = n . (p - c) is the normal's product with the line of sight (rotations
+  // keep products and lengths), and the point faces when g < -min_view_cos |p - c|, i.e. g < 0 and
+  // g^2 > min_view_cos^2 |p - c|^2: no square root, and no point moved into the camera frame to be tested.
+  const double cos2 = params.min_view_cos * params.min_view_cos;
+  auto faces_camera = [&](const Eigen::Vector3d& c, size_t i) {
+    const Eigen::Vector3d v = mp[i].cast<double>() - c;
+    const double g = mn[i].cast<double>().dot(v);
+    return g < 0 && g * g > cos2 * v.squaredNorm();
   };
   struct Pairs {
     std::vector<Eigen::Vector3d> from, to;  // model point (camera frame) -> segment point
@@ -100,7 +98,8 @@ Candidate polish_candidate(const IcpTarget& segment, const CandidateModel& model
   // max_pair^2) over the segment points and over the facing model points. An overhang of the model beyond
   // the segment's outline costs in proportion to its size, so the cost sees the slide that the pairs only
   // nudge.
-  // Per pass: the model points facing the camera at T (in order) and every model point at T (camera frame).
+  // Per pass: the model points facing the camera at T (in order), a flag per model point, and the facing
+  // points at T (camera frame; the others' entries are stale).
   thread_local std::vector<uint32_t> faces;
   thread_local std::vector<char> faces_flag;
   thread_local std::vector<Eigen::Vector3d> at_T;
@@ -113,7 +112,10 @@ Candidate polish_candidate(const IcpTarget& segment, const CandidateModel& model
     const Eigen::Vector3d eye = T_model_cam.t;  // the camera in the model frame
     faces.clear(), faces_flag.assign(mp.size(), 0), at_T.resize(mp.size());
     for (size_t i = 0; i < mp.size(); ++i)
-      if (may_face(eye, i) && facing(T, i, at_T[i])) faces.push_back(static_cast<uint32_t>(i)), faces_flag[i] = 1;
+      if (faces_camera(eye, i)) {
+        at_T[i] = T * mp[i].cast<double>();
+        faces.push_back(static_cast<uint32_t>(i)), faces_flag[i] = 1;
+      }
     size_t j;
     float d2;
     double cost_seg = 0, cost_model = 0;
