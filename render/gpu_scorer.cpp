@@ -60,6 +60,9 @@ struct GpuScorer::Impl {
   // The pages' composition records on the host, kept between requests: a fresh vector of a frame's records
   // (3.65 M words in YCB-V frame 2's last round) costs a page fault per 4 KiB again on every request.
   std::vector<uint32_t> records;
+  // Host composition: the tiles' planes copied out of the readback buffer, kept between requests for the same
+  // reason (their images are resized in place), while they take no more than the readback buffer itself.
+  std::vector<TileRender> host_tiles;
 
   explicit Impl(const vk::Context& c) : ctx(c) {}
 
@@ -259,8 +262,9 @@ Result<std::vector<HypothesisEvidence>> GpuScorer::run(const ObservedFrame& obse
   std::vector<uint32_t>& records = im.records;
   records.clear();
   std::vector<uint32_t> near_single(compose ? hyps.size() : 0, 0);
-  std::vector<TileRender> host_tiles(host ? hyps.size() : 0);
-  for (size_t i = 0; i < host_tiles.size(); ++i) host_tiles[i].hypothesis = static_cast<int>(i);
+  std::vector<TileRender>& host_tiles = im.host_tiles;
+  host_tiles.resize(host ? hyps.size() : 0);
+  for (size_t i = 0; i < host_tiles.size(); ++i) host_tiles[i].hypothesis = static_cast<int>(i), host_tiles[i].roi = {};
   std::vector<VkDeviceSize> offsets;  // host composition: each tile's depth then hsv plane in the readback buffer
   for (auto& scene_page : pages) {
     std::vector<gpu::Placement>& page = scene_page.tiles;
@@ -334,14 +338,15 @@ Result<std::vector<HypothesisEvidence>> GpuScorer::run(const ObservedFrame& obse
         tr.roi = t.roi;
         tr.level = t.level;
         const size_t n = static_cast<size_t>(t.roi.area());
-        tr.depth = DepthImage(t.roi.width, t.roi.height);
-        tr.hsv = Image<Rgba8>(t.roi.width, t.roi.height);
+        auto fit = [&](auto& image) {  // in place: no allocation while the capacity suffices
+          image.width = t.roi.width, image.height = t.roi.height;
+          image.data.resize(n);
+        };
+        fit(tr.depth), fit(tr.hsv);
         std::memcpy(tr.depth.data.data(), base + offsets[k], n * 4);
         std::memcpy(tr.hsv.data.data(), base + offsets[k] + n * 4, n * 4);
-        // Score mode draws no colour plane; build_cells takes a pixel's colour from hsv and its coverage from the
-        // colour's alpha, which is the hsv alpha.
-        tr.color = Image<Rgba8>(t.roi.width, t.roi.height);
-        for (size_t i = 0; i < n; ++i) tr.color.data[i].a = tr.hsv.data[i].a;
+        // Score mode draws no colour plane: build_cells takes a pixel's colour and its coverage from hsv.
+        tr.color = {};
       }
     }
     while (compose && !host) {  // the attachments still hold the page: a too-small record buffer only re-runs the dispatch
@@ -391,6 +396,9 @@ Result<std::vector<HypothesisEvidence>> GpuScorer::run(const ObservedFrame& obse
     std::vector<uint8_t> flags;
     if (keep) flags = keep(out);
     auto c = build_cells(observed, host_tiles, hyps, st.library, im.params, *compose, keep ? &flags : nullptr);
+    size_t kept = 0;
+    for (const TileRender& t : host_tiles) kept += 4 * (t.depth.data.capacity() + t.hsv.data.capacity());
+    if (kept > im.readback.size) host_tiles = {};
     if (!c) return c.error();
     *cells = std::move(c).value();
   } else if (compose) {

@@ -28,9 +28,11 @@ struct TileRender {
   Rect roi;                ///< where the tile sits in the frame; empty when the hypothesis is not in view
   int level = 0;           ///< level of detail drawn
   DepthImage depth;        ///< roi-sized, linear Z [m], 0 = empty
-  Image<Rgba8> color;      ///< roi-sized, shaded sRGB albedo; alpha 255 = covered, 0 = empty
+  Image<Rgba8> color;      ///< roi-sized, shaded sRGB albedo; alpha 255 = covered, 0 = empty (may be empty when
+                           ///< hsv is not: a scorer's tiles, which draw no colour)
   Image<Rgba8> hsv;        ///< roi-sized, the shaded colour as (hue, saturation, intensity, covered), see hsv.hpp
-  bool covered(int u, int v) const { return color.at(u, v).a != 0; }
+  /// Coverage from hsv's alpha when the tile has hsv, else from the colour's (the two agree where both exist).
+  bool covered(int u, int v) const { return (hsv.empty() ? color : hsv).at(u, v).a != 0; }
 };
 
 /// A set of hypotheses rendered together with mutual occlusion over the whole frame.

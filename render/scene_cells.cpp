@@ -265,8 +265,9 @@ Result<SceneCells> build_cells(const ObservedFrame& obs, const std::vector<TileR
     boxes[i] = make_near_box(*m, hyps[i].T_cam_model, compose.clutter_margin_m);
     const Rect& r = tiles[i].roi;
     if (r.empty()) continue;
+    const Image<Rgba8>& cover = tiles[i].hsv.empty() ? tiles[i].color : tiles[i].hsv;  // TileRender::covered's plane
     if (r.u0 < 0 || r.v0 < 0 || r.u0 + r.width > W || r.v0 + r.height > H || tiles[i].depth.width != r.width ||
-        tiles[i].depth.height != r.height || tiles[i].color.width != r.width || tiles[i].color.height != r.height)
+        tiles[i].depth.height != r.height || cover.width != r.width || cover.height != r.height)
       return Error{"build_cells: tile " + std::to_string(i) + " does not match its ROI or the frame"};
     if (keep && !(*keep)[i]) continue;  // no entries: as if removed from every pixel afterwards
     live.push_back(static_cast<int>(i));

@@ -322,6 +322,36 @@ TEST_F(GpuSceneTest, AutoComposesOnTheHostExactlyWhenTheDeviceIsSoftware) {
   EXPECT_FALSE(scorer_->last_stats().composed_on_host);
 }
 
+// The host composition keeps its copies of the tiles between requests: a request after a larger one, with its
+// hypotheses in another order (the one out of view first, where an object's tile was before), gives the cells of
+// the CPU reference on its own tiles.
+TEST_F(GpuSceneTest, HostCompositionAfterALargerRequestGivesTheCellsOfItsOwnTiles) {
+  auto s = GpuScorer::create(*ctx_, scene_->lib, {}, {}, on({}, GpuRendererOptions::ComposeOn::Host));
+  ASSERT_TRUE(s.ok()) << s.message();
+  scorer_ = std::move(s).value();
+  auto obs = prepare_observed(scene_->frame, 1);
+  ASSERT_TRUE(obs.ok());
+  const std::vector<Hypothesis> first = hypotheses();
+  ASSERT_TRUE(scorer_->score_scene(*obs, first, {}).ok());
+  std::vector<Hypothesis> second(first.rbegin(), first.rend());
+  second.resize(second.size() / 2 + 1);
+  ASSERT_EQ(second.front().T_cam_model.t.x(), first.back().T_cam_model.t.x());  // the one out of view
+  auto gpu = scorer_->score_scene(*obs, second, {});
+  ASSERT_TRUE(gpu.ok()) << gpu.message();
+  EXPECT_TRUE(scorer_->last_stats().composed_on_host);
+  auto tiles = scorer_->renderer().render_tiles(obs->camera, second);
+  ASSERT_TRUE(tiles.ok());
+  auto ref = build_cells(*obs, *tiles, second, scene_->lib, {}, {});
+  ASSERT_TRUE(ref.ok()) << ref.message();
+  ASSERT_EQ(gpu->cells.cells.size(), ref->cells.size());
+  ASSERT_GT(ref->cells.size(), 100u);
+  for (size_t c = 0; c < ref->cells.size(); ++c) {
+    EXPECT_EQ(gpu->cells.cells[c].pixels, ref->cells[c].pixels) << "cell " << c;
+    EXPECT_EQ(gpu->cells.cells[c].count, ref->cells[c].count) << "cell " << c;
+  }
+  EXPECT_TRUE(gpu->cells.entries == ref->entries);
+}
+
 TEST_F(GpuSceneTest, GpuAndCpuBackendsFindTheSameBestScene) {
   const VerifyParams params;
   auto gpu = make_gpu_backend(*ctx_, scene_->lib, {}, params.evidence);
