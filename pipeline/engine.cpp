@@ -40,6 +40,7 @@ Result<Engine> make_engine(Backend backend, const std::string& device, const Ren
   auto b = make_gpu_backend(*e.context, library, render, params.evidence);
   if (!b) return b.error();
   e.backend = std::move(b).value();
+  if (Status s = e.backend->warm_up(); !s) return Error{"warming up " + e.device + ": " + s.message(), s.error().code};
   auto g = GpuRenderer::create(*e.context, library, render);
   if (!g) return g.error();
   e.renderer = std::move(g).value();

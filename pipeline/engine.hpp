@@ -27,6 +27,7 @@ struct Engine {
   std::string device = "cpu";
 };
 
+/// The GPU backend is warmed up (EvidenceBackend::warm_up), so that its first-use costs fall here, at start-up.
 /// Errors: no Vulkan device (NotFound; the message suggests --backend cpu), pipeline creation failures.
 Result<Engine> make_engine(Backend backend, const std::string& device, const RenderModelLibrary& library,
                            const VerifyParams& params);

@@ -131,6 +131,23 @@ Result<std::unique_ptr<GpuScorer>> GpuScorer::create(const vk::Context& context,
   return out;
 }
 
+Status GpuScorer::warm_up() {
+  const auto& all = renderer_->state().library.all();
+  if (all.empty()) return {};
+  const RenderModel& m = *all.begin()->second;
+  ObservedFrame obs;
+  obs.camera = {64, 64, 31.5, 31.5, 64, 64};
+  obs.depth = DepthImage(64, 64, 1.0f);
+  obs.hsv = Image<Rgba8>(64, 64, Rgba8{0, 128, 128, 255});
+  obs.has_color = true;
+  // In front of the camera at three bounding radii: about a third of the frame wide.
+  const double z = std::max(0.05, 3 * m.bounding_radius);
+  const Hypothesis h{m.model_id, Pose{Eigen::Matrix3d::Identity(), Eigen::Vector3d(0, 0, z) - m.obb.center}, 0};
+  if (auto scene = score_scene(obs, {h}, ComposeParams{}); !scene) return scene.error();
+  if (auto single = score(obs, {h}); !single) return single.error();
+  return {};
+}
+
 Result<std::vector<HypothesisEvidence>> GpuScorer::score(const ObservedFrame& observed,
                                                          const std::vector<Hypothesis>& hyps) {
   return run(observed, hyps, nullptr, nullptr, {});

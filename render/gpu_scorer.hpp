@@ -29,6 +29,13 @@ class GpuScorer {
   Result<SceneEvidence> score_scene(const ObservedFrame& observed, const std::vector<Hypothesis>& hyps,
                                     const ComposeParams& compose, const CellsKeep& keep = {});
 
+  /// Completes the pipelines' compilation now, at start-up, rather than in the first request: llvmpipe (lavapipe)
+  /// compiles a pipeline's shader variants at its first draw and dispatch. One small request of each kind
+  /// (score_scene and score: one hypothesis of the library's first model on a 64 x 64 frame); nothing without a
+  /// model. The atlas's memory is left to fault in where requests reach (clearing all of it here cost start-up
+  /// more than it saved the first frames, bench/README.md). The scorer's results do not depend on it.
+  Status warm_up();
+
   /// Rendering on the same device and atlas (e.g. for overlays).
   GpuRenderer& renderer() { return *renderer_; }
   const GpuRenderStats& last_stats() const { return stats_; }

@@ -25,6 +25,10 @@ class GpuBackend final : public EvidenceBackend {
     keep_ = on;
     if (cpu_) cpu_->keep_renders(on);
   }
+  Status warm_up() override {
+    (void)coarse_backend(CoarseBackend::Auto);
+    return scorer_->warm_up();
+  }
   EvidenceBackend& coarse_backend(CoarseBackend choice) override {
     if (choice == CoarseBackend::Device || (choice == CoarseBackend::Auto && !software_device_)) return *this;
     if (!cpu_) {  // made on first use: a renderer over the same library, nothing is copied

@@ -49,6 +49,9 @@ class EvidenceBackend {
   /// off drops them. Only for calls on one model library and one frame that do not change meanwhile. Backends that
   /// render cheaply ignore it.
   virtual void keep_renders(bool on) { (void)on; }
+  /// Takes the backend's first-use costs now (at start-up, not in the first request): GpuScorer::warm_up, and
+  /// the CPU reference for coarse levels made. Results do not depend on it; the CPU reference has nothing to do.
+  virtual Status warm_up() { return Status::Ok(); }
   /// The frame-pixel ROI that a hypothesis's tile would have (render/renderer.hpp hypothesis_roi); nullopt when it
   /// is out of view or names an unknown model. The cascade sizes its levels from it (verify/cascade.hpp).
   virtual std::optional<Rect> tile_roi(const Camera& camera, const Hypothesis& h) const = 0;

@@ -322,6 +322,24 @@ TEST_F(GpuSceneTest, AutoComposesOnTheHostExactlyWhenTheDeviceIsSoftware) {
   EXPECT_FALSE(scorer_->last_stats().composed_on_host);
 }
 
+/// scorer_'s cells for `hyps` on `obs` against build_cells on its renderer's tiles.
+void expect_reference_cells(GpuScorer& scorer, const ObservedFrame& obs, const std::vector<Hypothesis>& hyps,
+                            const RenderModelLibrary& lib) {
+  auto gpu = scorer.score_scene(obs, hyps, {});
+  ASSERT_TRUE(gpu.ok()) << gpu.message();
+  auto tiles = scorer.renderer().render_tiles(obs.camera, hyps);
+  ASSERT_TRUE(tiles.ok());
+  auto ref = build_cells(obs, *tiles, hyps, lib, {}, {});
+  ASSERT_TRUE(ref.ok()) << ref.message();
+  ASSERT_EQ(gpu->cells.cells.size(), ref->cells.size());
+  ASSERT_GT(ref->cells.size(), 100u);
+  for (size_t c = 0; c < ref->cells.size(); ++c) {
+    EXPECT_EQ(gpu->cells.cells[c].pixels, ref->cells[c].pixels) << "cell " << c;
+    EXPECT_EQ(gpu->cells.cells[c].count, ref->cells[c].count) << "cell " << c;
+  }
+  EXPECT_TRUE(gpu->cells.entries == ref->entries);
+}
+
 // The host composition keeps its copies of the tiles between requests: a request after a larger one, with its
 // hypotheses in another order (the one out of view first, where an object's tile was before), gives the cells of
 // the CPU reference on its own tiles.
@@ -336,20 +354,28 @@ TEST_F(GpuSceneTest, HostCompositionAfterALargerRequestGivesTheCellsOfItsOwnTile
   std::vector<Hypothesis> second(first.rbegin(), first.rend());
   second.resize(second.size() / 2 + 1);
   ASSERT_EQ(second.front().T_cam_model.t.x(), first.back().T_cam_model.t.x());  // the one out of view
-  auto gpu = scorer_->score_scene(*obs, second, {});
-  ASSERT_TRUE(gpu.ok()) << gpu.message();
+  expect_reference_cells(*scorer_, *obs, second, scene_->lib);
   EXPECT_TRUE(scorer_->last_stats().composed_on_host);
-  auto tiles = scorer_->renderer().render_tiles(obs->camera, second);
-  ASSERT_TRUE(tiles.ok());
-  auto ref = build_cells(*obs, *tiles, second, scene_->lib, {}, {});
-  ASSERT_TRUE(ref.ok()) << ref.message();
-  ASSERT_EQ(gpu->cells.cells.size(), ref->cells.size());
-  ASSERT_GT(ref->cells.size(), 100u);
-  for (size_t c = 0; c < ref->cells.size(); ++c) {
-    EXPECT_EQ(gpu->cells.cells[c].pixels, ref->cells[c].pixels) << "cell " << c;
-    EXPECT_EQ(gpu->cells.cells[c].count, ref->cells[c].count) << "cell " << c;
+}
+
+// The warm-up (one small request of each kind) leaves nothing that a request sees: the cells after it are the
+// CPU reference's, either way of composing them; with no model it does nothing.
+TEST_F(GpuSceneTest, AfterTheWarmUpTheCellsAreTheCpuReferences) {
+  for (auto where : {GpuRendererOptions::ComposeOn::Host, GpuRendererOptions::ComposeOn::Device}) {
+    auto s = GpuScorer::create(*ctx_, scene_->lib, {}, {}, on({}, where));
+    ASSERT_TRUE(s.ok()) << s.message();
+    scorer_ = std::move(s).value();
+    Status warm = scorer_->warm_up();
+    ASSERT_TRUE(warm.ok()) << warm.message();
+    auto obs = prepare_observed(scene_->frame, 1);
+    ASSERT_TRUE(obs.ok());
+    expect_reference_cells(*scorer_, *obs, hypotheses(), scene_->lib);
   }
-  EXPECT_TRUE(gpu->cells.entries == ref->entries);
+  const RenderModelLibrary none;
+  auto empty = GpuScorer::create(*ctx_, none);
+  ASSERT_TRUE(empty.ok()) << empty.message();
+  Status warm = (*empty)->warm_up();
+  EXPECT_TRUE(warm.ok()) << warm.message();
 }
 
 TEST_F(GpuSceneTest, GpuAndCpuBackendsFindTheSameBestScene) {
