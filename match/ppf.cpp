@@ -163,14 +163,13 @@ Result<std::vector<Candidate>> ppf_candidates(const std::vector<Eigen::Vector3f>
   // rather than two compares and a clamp per vote. bin_s is at most n_alpha + 1 + n_alpha + n_alpha / 2 + 1 and a
   // word's alpha bin at most kAlphaMask, so `wrap` covers [-kAlphaMask, wrap_top] (index d + kAlphaMask).
   const int32_t wrap_top = 3 * n_alpha + 2;
-  std::vector<uint32_t> wrap_table(static_cast<size_t>(wrap_top) + kAlphaMask + 1);
+  std::vector<uint32_t> wrap(static_cast<size_t>(wrap_top) + kAlphaMask + 1);
   for (int32_t d = -static_cast<int32_t>(kAlphaMask); d <= wrap_top; ++d) {
     int32_t bin = d;
     if (bin >= n_alpha) bin -= n_alpha;
     if (bin >= n_alpha) bin -= n_alpha;
-    wrap_table[static_cast<size_t>(d + static_cast<int32_t>(kAlphaMask))] = static_cast<uint32_t>(std::clamp(bin, 0, n_alpha - 1));
+    wrap[static_cast<size_t>(d + static_cast<int32_t>(kAlphaMask))] = static_cast<uint32_t>(std::clamp(bin, 0, n_alpha - 1));
   }
-  const std::vector<uint32_t>& wrap = wrap_table;
   // Each range clears an accumulator of model points x n_alpha ints: ranges of fewer than 64 references do not pay.
   const size_t parts = std::max<size_t>(1, std::min(worker_count(threads), n_refs / 64));
   std::vector<std::vector<Vote>> part_votes(parts);
@@ -192,7 +191,7 @@ Result<std::vector<Candidate>> ppf_candidates(const std::vector<Eigen::Vector3f>
         // Bins count from -pi, so the difference is offset by half a turn (n_alpha / 2 bins); + n_alpha keeps it
         // >= 0.
         const int32_t bin_s = alpha_bin(fs.alpha(seg[i]), p.angle_step_rad) + n_alpha + n_alpha / 2 + 1;  // + 1: see table
-        // bin_s - (a word's alpha bin) indexes `wrap` (its bounds: below).
+        // bin_s - (a word's alpha bin) indexes `wrap` (bounds above; the clamp only keeps a read in the table).
         const uint32_t* bins = wrap.data() + kAlphaMask + std::clamp<int32_t>(bin_s, 0, wrap_top);
         const uint32_t* word = m.table.data() + m.offsets[key];
         const uint32_t* end_word = m.table.data() + m.offsets[key + 1];

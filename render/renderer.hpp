@@ -31,8 +31,9 @@ struct TileRender {
   Image<Rgba8> color;      ///< roi-sized, shaded sRGB albedo; alpha 255 = covered, 0 = empty (may be empty when
                            ///< hsv is not: a scorer's tiles, which draw no colour)
   Image<Rgba8> hsv;        ///< roi-sized, the shaded colour as (hue, saturation, intensity, covered), see hsv.hpp
-  /// Coverage from hsv's alpha when the tile has hsv, else from the colour's (the two agree where both exist).
-  bool covered(int u, int v) const { return (hsv.empty() ? color : hsv).at(u, v).a != 0; }
+  /// The plane whose alpha is the coverage: hsv when the tile has it, else the colour (they agree where both exist).
+  const Image<Rgba8>& coverage() const { return hsv.empty() ? color : hsv; }
+  bool covered(int u, int v) const { return coverage().at(u, v).a != 0; }
 };
 
 /// A set of hypotheses rendered together with mutual occlusion over the whole frame.

@@ -265,7 +265,7 @@ Result<SceneCells> build_cells(const ObservedFrame& obs, const std::vector<TileR
     boxes[i] = make_near_box(*m, hyps[i].T_cam_model, compose.clutter_margin_m);
     const Rect& r = tiles[i].roi;
     if (r.empty()) continue;
-    const Image<Rgba8>& cover = tiles[i].hsv.empty() ? tiles[i].color : tiles[i].hsv;  // TileRender::covered's plane
+    const Image<Rgba8>& cover = tiles[i].coverage();
     if (r.u0 < 0 || r.v0 < 0 || r.u0 + r.width > W || r.v0 + r.height > H || tiles[i].depth.width != r.width ||
         tiles[i].depth.height != r.height || cover.width != r.width || cover.height != r.height)
       return Error{"build_cells: tile " + std::to_string(i) + " does not match its ROI or the frame"};
